@@ -1,0 +1,28 @@
+from setuptools import find_packages, setup
+
+package_name = 'vdi_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='vdi maintainers',
+    maintainer_email='maintainers@vdi-project.org',
+    description='Start scripts and tools of the VDI suite: bring-up from YAML, bag recording, topic echo, figures, the demo.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'bringup = vdi_bringup.bringup:main',
+            'record = vdi_bringup.record:main',
+            'echo = vdi_bringup.echo:main',
+            'plot = vdi_bringup.plot:main',
+            'demo = vdi_bringup.demo:main',
+        ],
+    },
+)

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'vdi_controller'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='vdi maintainers',
+    maintainer_email='maintainers@vdi-project.org',
+    description='Lyapunov-based adaptive balance controllers (torque and postural-throttle acceleration mode) with a closed-loop harness.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'controller_node = vdi_controller.controller_node:main',
+            'sweep = vdi_controller.sweep:main',
+        ],
+    },
+)
