@@ -1,0 +1,19 @@
+from setuptools import find_packages, setup
+
+package_name = 'vdi_common'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='vdi maintainers',
+    maintainer_email='maintainers@vdi-project.org',
+    description='What every vdi node shares: parameter tables, /diagnostics, a clean main loop.',
+    license='Apache-2.0',
+)

@@ -1,0 +1,75 @@
+"""ParameterTable declares, rejects bad start-up values and bad run-time sets."""
+
+import random
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter as RosParameter
+from vdi_common.parameters import Parameter, ParameterError, ParameterTable
+
+ROWS = [
+    Parameter('rate_hz', 100.0, 'sample rate, Hz', low=1.0, high=2000.0, read_only=True),
+    Parameter('mode', 'torque', 'actuation', choices=('torque', 'acceleration')),
+    Parameter('gamma', [1.0, 2.0, 3.0], 'adaptation gains', low=0.0, high=1e6, length=3),
+    Parameter('enabled', True, 'act on input'),
+    Parameter('substeps', 4, 'integration steps per sample', low=1, high=100),
+]
+
+
+def no_equal_gains(values):
+    return 'gamma: equal gains' if len(set(values['gamma'])) == 1 else None
+
+
+@pytest.fixture
+def context():
+    context = Context()
+    rclpy.init(context=context, domain_id=random.randint(150, 230))
+    yield context
+    context.try_shutdown()
+
+
+def make_node(context, overrides=()):
+    return Node('table_test', context=context, parameter_overrides=[
+        RosParameter(name, value=value) for name, value in overrides])
+
+
+def test_defaults_declared_with_descriptions(context):
+    node = make_node(context)
+    values = ParameterTable(ROWS, no_equal_gains).declare(node)
+    assert values == {'rate_hz': 100.0, 'mode': 'torque', 'gamma': [1.0, 2.0, 3.0],
+                      'enabled': True, 'substeps': 4}
+    descriptor = node.describe_parameter('rate_hz')
+    assert descriptor.description == 'sample rate, Hz'
+    assert descriptor.floating_point_range[0].to_value == 2000.0
+    assert 'one of: torque, acceleration' in node.describe_parameter('mode').additional_constraints
+
+
+@pytest.mark.parametrize('name,value,words', [
+    ('rate_hz', 5000.0, 'rate_hz'),
+    ('rate_hz', 'fast', 'rate_hz'),
+    ('mode', 'hover', "'hover' is not one of"),
+    ('gamma', [1.0, 2.0], 'needs 3 elements'),
+    ('gamma', [1.0, -2.0, 3.0], 'outside'),
+    ('gamma', [2.0, 2.0, 2.0], 'equal gains'),
+    ('substeps', 0, 'substeps'),
+])
+def test_bad_start_up_value_names_the_parameter(context, name, value, words):
+    node = make_node(context, [(name, value)])
+    with pytest.raises(ParameterError, match=words):
+        ParameterTable(ROWS, no_equal_gains).declare(node)
+
+
+def test_bad_run_time_set_is_rejected_and_changes_nothing(context):
+    node = make_node(context)
+    table = ParameterTable(ROWS, no_equal_gains)
+    table.declare(node)
+    result = node.set_parameters([RosParameter('mode', value='hover')])[0]
+    assert not result.successful and 'hover' in result.reason
+    result = node.set_parameters([RosParameter('gamma', value=[5.0, 5.0, 5.0])])[0]
+    assert not result.successful and 'equal gains' in result.reason
+    assert table.values['mode'] == 'torque' and node.get_parameter('mode').value == 'torque'
+    assert node.set_parameters([RosParameter('mode', value='acceleration')])[0].successful
+    assert table.values['mode'] == 'acceleration'
+    assert not node.set_parameters([RosParameter('rate_hz', value=50.0)])[0].successful

@@ -1,0 +1,1 @@
+"""What every vdi node shares: validated parameter tables, /diagnostics, a clean main loop."""
