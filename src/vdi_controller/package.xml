@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>vdi_common</exec_depend>
   <exec_depend>vdi_msgs</exec_depend>
   <exec_depend>vdi_sim</exec_depend>
   <exec_depend>vdi_estimator</exec_depend>

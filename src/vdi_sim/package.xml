@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>vdi_common</exec_depend>
   <exec_depend>vdi_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
