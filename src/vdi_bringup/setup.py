@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Start scripts and tools of the VDI suite: bring-up from YAML, bag recording, topic echo, figures, the demo.',
+    description='Bring-up from YAML, bag recording, topic echo, figures and the demo of vdi.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

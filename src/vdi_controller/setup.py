@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Lyapunov-based adaptive balance controllers (torque and postural-throttle acceleration mode) with a closed-loop harness.',
+    description='Adaptive balance controllers (torque and postural throttle) and their harness.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Closed-form and fused inclination relative to the dynamic equilibrium axis from two IMU streams and a gyro.',
+    description='Inclination to the dynamic equilibrium axis from two IMUs and a gyro.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

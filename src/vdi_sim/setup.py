@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Inverted pendulum on an accelerating base carrying the VDI sensors (two accelerometers and a gyro), with ground truth.',
+    description='Inverted pendulum on an accelerating base with the VDI sensors, ground truth.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

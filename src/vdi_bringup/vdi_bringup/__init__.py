@@ -1,1 +1,1 @@
-"""Start scripts and tools of the VDI suite: bring-up from YAML, bag recording, topic echo, figures, the demo."""
+"""Bring-up from YAML, bag recording, topic echo, figures and the demo of vdi."""

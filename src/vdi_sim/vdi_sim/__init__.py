@@ -1,0 +1,1 @@
+"""Inverted pendulum on an accelerating base with the VDI sensors, and ground truth."""

@@ -1,0 +1,112 @@
+"""
+Prescribed base accelerations: callables t -> (a_h, a_z) in m/s^2 for vdi_sim.plant.
+
+a_h is the horizontal acceleration of the base along world x, a_z its vertical ("heave")
+acceleration along world z (up). Scalar t only: the plant evaluates them at RK4 stage times,
+where math beats numpy by an order of magnitude.
+"""
+
+import math
+
+PROFILE_KINDS = ('none', 'step', 'square', 'sine')
+
+
+def _require_finite(name, value):
+    if not math.isfinite(value):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+
+
+def _require_period(name, value):
+    _require_finite(name, value)
+    if value <= 0.0:
+        raise ValueError(f'{name} must be > 0, got {value!r}')
+
+
+class Profile:
+    """
+    Horizontal profile of one kind plus a vertical heave sine.
+
+    With A = amplitude, T = period, H = heave_amplitude, T_h = heave_period and t >= 0:
+
+    - ``'none'``:   a_h = 0
+    - ``'step'``:   a_h = 0 for t < T/2, a_h = A for t >= T/2
+    - ``'square'``: a_h = +A for (t mod T) < T/2, a_h = -A otherwise (+A from t = 0)
+    - ``'sine'``:   a_h = A sin(2 pi t / T)
+
+    and for every kind a_z = H sin(2 pi t / T_h) (0 when H = 0). A heave with H >= g lets the
+    specific force at the base vanish (free fall).
+    """
+
+    def __init__(self, kind='none', amplitude=0.0, period=1.0, heave_amplitude=0.0,
+                 heave_period=1.0):
+        """Validate and store the parameters; raise ValueError naming a bad one."""
+        if kind not in PROFILE_KINDS:
+            raise ValueError(f'kind must be one of {PROFILE_KINDS}, got {kind!r}')
+        _require_finite('amplitude', amplitude)
+        _require_period('period', period)
+        _require_finite('heave_amplitude', heave_amplitude)
+        _require_period('heave_period', heave_period)
+        self.kind = kind
+        self.amplitude = float(amplitude)
+        self.period = float(period)
+        self.heave_amplitude = float(heave_amplitude)
+        self.heave_period = float(heave_period)
+        self._horizontal = getattr(self, '_' + kind)
+
+    def __repr__(self):
+        """Return the constructor call that makes this profile."""
+        return (f'Profile(kind={self.kind!r}, amplitude={self.amplitude!r}, '
+                f'period={self.period!r}, heave_amplitude={self.heave_amplitude!r}, '
+                f'heave_period={self.heave_period!r})')
+
+    def __call__(self, t):
+        """Return (a_h, a_z) at time t."""
+        if self.heave_amplitude == 0.0:
+            a_z = 0.0
+        else:
+            a_z = self.heave_amplitude * math.sin(2.0 * math.pi * t / self.heave_period)
+        return self._horizontal(t), a_z
+
+    def _none(self, t):
+        return 0.0
+
+    def _step(self, t):
+        return self.amplitude if t >= 0.5 * self.period else 0.0
+
+    def _square(self, t):
+        return self.amplitude if t % self.period < 0.5 * self.period else -self.amplitude
+
+    def _sine(self, t):
+        return self.amplitude * math.sin(2.0 * math.pi * t / self.period)
+
+
+class Sum:
+    """Sum of base-acceleration profiles: any callables t -> (a_h, a_z)."""
+
+    def __init__(self, *profiles):
+        """Store the profiles to add; none gives a base at rest."""
+        self.profiles = profiles
+
+    def __repr__(self):
+        """Return the constructor call that makes this sum."""
+        return 'Sum(' + ', '.join(repr(p) for p in self.profiles) + ')'
+
+    def __call__(self, t):
+        """Return the summed (a_h, a_z) at time t."""
+        a_h = 0.0
+        a_z = 0.0
+        for profile in self.profiles:
+            h, z = profile(t)
+            a_h += h
+            a_z += z
+        return a_h, a_z
+
+
+def make_profile(kind='none', amplitude=0.0, period=1.0, heave_amplitude=0.0, heave_period=1.0):
+    """
+    Return the Profile of this kind (definitions in the Profile docstring).
+
+    kind: 'none' | 'step' | 'square' | 'sine'; amplitude in m/s^2, period in s; heave_amplitude
+    (m/s^2) and heave_period (s) of the vertical sine added to any kind.
+    """
+    return Profile(kind, amplitude, period, heave_amplitude, heave_period)
