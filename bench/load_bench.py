@@ -1,0 +1,223 @@
+"""
+Load benchmark of the ROS pipeline: sim -> estimator -> controller, three processes.
+
+Per sample rate it runs the three nodes in real time for a while and reports the sample sets
+published, the inclinations and efforts produced for them, drops, the latency from the sample
+stamp to the effort arriving at a monitor (an upper bound of the controller's publish latency),
+and the CPU of each node. Then it runs the loop in lockstep as fast as it goes and reports
+sim time / wall time. Prints figures; asserts nothing.
+
+Run inside the environment: ./vdi exec python bench/load_bench.py --help
+"""
+
+import argparse
+import os
+import pathlib
+import random
+import signal
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+
+from ament_index_python.packages import get_package_prefix
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config' / 'vdi.yaml'
+NODES = [('vdi_sim', 'sim_node'), ('vdi_estimator', 'estimator_node'),
+         ('vdi_controller', 'controller_node')]
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+
+
+def stamp_ns(raw):
+    """Return header.stamp in ns from a CDR (little-endian) message starting with a Header."""
+    seconds, nanoseconds = struct.unpack_from('<iI', raw, 4)
+    return seconds * 1_000_000_000 + nanoseconds
+
+
+class Monitor(Node):
+    """Record the stamps of truth, inclination and effort, and when each effort arrived."""
+
+    def __init__(self, context):
+        super().__init__('vdi_load_monitor', context=context)
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
+        self.recording = False
+        self.truth, self.inclination, self.effort_latency = set(), set(), {}
+        self.create_subscription(PendulumState, '/vdi/truth', self._on_truth, qos, raw=True)
+        self.create_subscription(Inclination, '/vdi/inclination', self._on_inclination, qos,
+                                 raw=True)
+        self.create_subscription(EffortCommand, '/vdi/effort', self._on_effort, qos, raw=True)
+
+    def _on_truth(self, raw):
+        if self.recording:
+            self.truth.add(stamp_ns(raw))
+
+    def _on_inclination(self, raw):
+        if self.recording:
+            self.inclination.add(stamp_ns(raw))
+
+    def _on_effort(self, raw):
+        if self.recording:
+            stamp = stamp_ns(raw)
+            self.effort_latency[stamp] = time.time_ns() - stamp
+
+
+def cpu_seconds(pid):
+    """Return user + system CPU seconds of a process and its threads."""
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+def start_nodes(env, overrides, log_dir):
+    processes = []
+    for package, executable in NODES:
+        path = pathlib.Path(get_package_prefix(package), 'lib', package, executable)
+        args = [str(path), '--ros-args', '--params-file', str(CONFIG)]
+        for key, value in overrides.get(executable, {}).items():
+            args += ['-p', f'{key}:={value}']
+        log = open(pathlib.Path(log_dir, f'{executable}.log'), 'w')
+        processes.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                          start_new_session=True))
+    return processes
+
+
+def stop_nodes(processes):
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in processes:
+        try:
+            process.wait(5)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(5)
+
+
+def spin_for(executor, seconds):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def percentile(values, fraction):
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
+
+
+def run_rate(rate_hz, duration, warmup, env, log_dir):
+    """Run the real-time pipeline at rate_hz; return a dict of figures."""
+    overrides = {'sim_node': {'rate_hz': float(rate_hz), 'real_time_factor': 1.0,
+                              'lockstep': False, 'publish_clock': False}}
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
+    monitor = Monitor(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    processes = start_nodes(env, overrides, log_dir)
+    try:
+        spin_for(executor, warmup)
+        cpu_start = [cpu_seconds(p.pid) for p in processes]
+        wall_start = time.monotonic()
+        monitor.recording = True
+        spin_for(executor, duration)
+        wall = time.monotonic() - wall_start
+        cpu = [(cpu_seconds(p.pid) - c) / wall for p, c in zip(processes, cpu_start)]
+        alive = [p.poll() is None for p in processes]
+        # The samples of the window are judged; answers to its last ones may still arrive.
+        window = set(monitor.truth)
+        spin_for(executor, 0.5)
+    finally:
+        stop_nodes(processes)
+        executor.shutdown()
+        monitor.destroy_node()
+        context.try_shutdown()
+    if not window:
+        return {'rate': rate_hz, 'sets': 0, 'alive': alive}
+    first, last = min(window), max(window)
+    inclinations = {s for s in monitor.inclination if first <= s <= last}
+    latencies = [monitor.effort_latency[s] / 1e6 for s in window if s in monitor.effort_latency]
+    return {
+        'rate': rate_hz, 'sets': len(window), 'expected': round(rate_hz * wall),
+        'inclinations': len(inclinations & window), 'efforts': len(latencies),
+        'drops': len(window) - len(latencies), 'p50': percentile(latencies, 0.5),
+        'p99': percentile(latencies, 0.99), 'max': max(latencies),
+        'mean': statistics.fmean(latencies), 'cpu': cpu, 'alive': alive,
+    }
+
+
+def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
+    """Run the lockstep loop as fast as it goes; return (steps, wall seconds)."""
+    overrides = {
+        'sim_node': {'rate_hz': rate_hz, 'real_time_factor': 0.0, 'lockstep': True,
+                     'publish_clock': True},
+        'estimator_node': {'use_sim_time': True},
+        'controller_node': {'use_sim_time': True},
+    }
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
+    monitor = Monitor(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    processes = start_nodes(env, overrides, log_dir)
+    try:
+        monitor.recording = True
+        deadline = time.monotonic() + 30.0
+        while not monitor.truth and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        start_count, start = len(monitor.truth), time.monotonic()
+        target = start_count + int(sim_seconds * rate_hz)
+        while len(monitor.truth) < target and time.monotonic() - start < 10 * sim_seconds:
+            executor.spin_once(timeout_sec=0.05)
+        return len(monitor.truth) - start_count, time.monotonic() - start
+    finally:
+        stop_nodes(processes)
+        executor.shutdown()
+        monitor.destroy_node()
+        context.try_shutdown()
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--rates', type=float, nargs='+', default=[100.0, 500.0, 1000.0],
+                        help='sample rates in Hz (default: 100 500 1000)')
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='measured seconds per rate (default: 60)')
+    parser.add_argument('--warmup', type=float, default=3.0, help='seconds before measuring')
+    parser.add_argument('--lockstep-seconds', type=float, default=20.0,
+                        help='sim seconds of the lockstep run, 0 to skip (default: 20)')
+    args = parser.parse_args(argv)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(random.randint(150, 230)))
+    log_dir = tempfile.mkdtemp(prefix='vdi-load-')
+    print(f'domain {env["ROS_DOMAIN_ID"]}, node logs in {log_dir}')
+    print('| rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | p99 ms | '
+          'max ms | CPU sim / est / ctl |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    for rate in args.rates:
+        r = run_rate(rate, args.duration, args.warmup, env, log_dir)
+        if not r['sets']:
+            print(f'| {rate:g} | 0 | - | - | - | - | - | - | - | nodes alive: {r["alive"]} |')
+            continue
+        cpu = ' / '.join(f'{100 * c:.0f}%' for c in r['cpu'])
+        print(f'| {rate:g} | {r["sets"]} | {r["expected"]} | {r["inclinations"]} | '
+              f'{r["efforts"]} | {r["drops"]} | {r["p50"]:.2f} | {r["p99"]:.2f} | '
+              f'{r["max"]:.2f} | {cpu} |', flush=True)
+    if args.lockstep_seconds > 0:
+        steps, wall = run_lockstep(args.lockstep_seconds, env, log_dir)
+        print(f'lockstep at 100 Hz: {steps} steps in {wall:.2f} s wall = {steps / wall:.0f} '
+              f'steps/s = {steps / 100.0 / wall:.1f}x real time')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
