@@ -109,3 +109,12 @@ def executable_path(package, executable):
     """Return where 'ros2 run' finds an executable of a package."""
     from ament_index_python.packages import get_package_prefix
     return pathlib.Path(get_package_prefix(package), 'lib', package, executable)
+
+
+@pytest.fixture
+def probe(ros_env):
+    """Return a RosProbe on the test's domain, closed at teardown."""
+    from suite import RosProbe
+    ros_probe = RosProbe(int(ros_env['ROS_DOMAIN_ID']))
+    yield ros_probe
+    ros_probe.close()

@@ -1,8 +1,9 @@
 """
 Count the IPv4 destinations of every frame on one interface until SIGINT or SIGTERM.
 
-Usage: sniff.py INTERFACE OUTPUT_JSON. Writes {"ipv4": {"destination protocol": frames}, "other":
-{ethertype: frames}}. Needs root (a packet socket); run inside the namespace that owns the interface.
+Usage: sniff.py INTERFACE OUTPUT_JSON. Writes {"ipv4": {"destination protocol": frames},
+"other": {ethertype: frames}}. Needs root (a packet socket); run it inside the namespace that
+owns the interface.
 """
 
 import json

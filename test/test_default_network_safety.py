@@ -44,8 +44,8 @@ def test_vdi_environment_sends_nothing_off_loopback(uplink_host, processes, ros_
     assert seen == {'ipv4': {}, 'other': {}}
 
 
-def test_check_sees_multicast_when_discovery_leaves_the_host(uplink_host, processes, ros_env,
-                                                              tmp_path):
+def test_check_sees_multicast_when_discovery_leaves_the_host(
+        uplink_host, processes, ros_env, tmp_path):
     # The same run with the subnet range must show DDS multicast, or the check above is blind.
     env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
     seen = run_suite_and_sniff(uplink_host, processes, env, tmp_path, seconds=3.0)

@@ -1,4 +1,5 @@
-"""Point the ROS 2 wheels' CMake files at this venv's Python and numpy headers.
+"""
+Point the ROS 2 wheels' CMake files at this venv's Python and numpy headers.
 
 The wheels were built in a manylinux image and their installed CMake config files name that
 image's paths (toolchain.md, quirk 2). Rewriting them is idempotent.

@@ -1,0 +1,126 @@
+"""
+Pieces the system tests share: start vdi nodes as processes, and a probe node to watch them.
+
+`RosProbe` is an rclpy node in its own context on the test's domain, spun in a background
+thread: it records topics, publishes, calls services and sets parameters (ros2cli is not
+installed here, so the tests do what `ros2 topic`, `ros2 service` and `ros2 param` would).
+"""
+
+import pathlib
+import threading
+import time
+
+from conftest import executable_path
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config' / 'vdi.yaml'
+EXECUTABLES = {
+    'sim': ('vdi_sim', 'sim_node'),
+    'estimator': ('vdi_estimator', 'estimator_node'),
+    'controller': ('vdi_controller', 'controller_node'),
+}
+
+
+def ros_value(value):
+    """Return value as a `-p name:=value` argument text."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(ros_value(v) for v in value) + ']'
+    return str(value)
+
+
+def node_command(role, parameters=None, namespace='/vdi', wrapper=()):
+    """Return the command line of a vdi node with config/vdi.yaml and overrides."""
+    command = list(wrapper) + [str(executable_path(*EXECUTABLES[role])), '--ros-args',
+                               '--params-file', str(CONFIG), '-r', f'__ns:={namespace}']
+    for name, value in (parameters or {}).items():
+        command += ['-p', f'{name}:={ros_value(value)}']
+    return command
+
+
+def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'estimator',
+                                                                     'controller')):
+    """Start nodes with per-role parameter overrides; return {role: Process}."""
+    parameters = parameters or {}
+    return {role: processes(node_command(role, parameters.get(role), namespace),
+                            f'{role}{namespace.replace("/", "_")}') for role in roles}
+
+
+class RosProbe:
+    """A test node on the given domain: record topics, publish, call services, set parameters."""
+
+    def __init__(self, domain_id, name='vdi_test_probe'):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:   # the context was shut down under us
+                if self.context.ok():
+                    raise
+
+    def record(self, topic, message_type, depth=10000):
+        """Return a list that receives (receive time, message) of topic from now on."""
+        received = []
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+        def on_message(message):
+            with self._lock:
+                received.append((time.monotonic(), message))
+        self.node.create_subscription(message_type, topic, on_message, qos)
+        return received
+
+    def publisher(self, topic, message_type, depth=10000):
+        return self.node.create_publisher(message_type, topic, depth)
+
+    def wait_until(self, predicate, timeout):
+        """Return True as soon as predicate() is true, False after timeout seconds."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                if predicate():
+                    return True
+            time.sleep(0.02)
+        with self._lock:
+            return bool(predicate())
+
+    def call(self, service, service_type, request, timeout=10.0):
+        """Call a service; return the response, or fail with an AssertionError."""
+        client = self.node.create_client(service_type, service)
+        try:
+            assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
+            future = client.call_async(request)
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert future.done(), f'{service} did not answer within {timeout} s'
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name, values, timeout=10.0):
+        """Set parameters of a node (e.g. '/vdi/vdi_controller'); return the results."""
+        request = SetParameters.Request(parameters=[
+            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
+        return self.call(f'{node_name}/set_parameters', SetParameters, request,
+                         timeout).results
+
+    def close(self):
+        self.context.try_shutdown()
+        self._thread.join(5)
