@@ -1,0 +1,28 @@
+"""Two robots side by side under /robot1 and /robot2 on one domain do not cross-talk."""
+
+import math
+
+from suite import start_suite
+from vdi_msgs.msg import PendulumState
+
+ROBOTS = {'/robot1': 0.08, '/robot2': -0.08}   # initial beta, rad: opposite leans
+
+
+def test_two_namespaced_robots_balance_independently(processes, probe):
+    truth = {}
+    for namespace, beta in ROBOTS.items():
+        start_suite(processes, {'sim': {'initial_beta': beta, 'real_time_factor': 1.0,
+                                        'lockstep': False}}, namespace=namespace)
+        truth[namespace] = probe.record(f'{namespace}/truth', PendulumState)
+    assert probe.wait_until(lambda: all(len(t) > 300 for t in truth.values()), timeout=60.0)
+    for namespace, beta in ROBOTS.items():
+        samples = [m for _, m in truth[namespace]]
+        # Each plant started from its own state and was brought upright by its own loop.
+        assert abs(samples[0].beta - beta) < 0.05, namespace
+        assert max(abs(m.theta) for m in samples[-100:]) < math.radians(0.5), namespace
+        effort = f'{namespace}/effort'
+        assert probe.node.count_publishers(effort) == 1, effort
+        assert probe.node.count_subscribers(effort) == 1, effort
+    # Nothing of the default namespace exists.
+    topics = [name for name, _ in probe.node.get_topic_names_and_types()]
+    assert not [name for name in topics if name.startswith('/vdi/')], topics
