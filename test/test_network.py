@@ -43,8 +43,8 @@ def read_truth(bag):
     return np.array(stamps), np.array(theta)
 
 
-def test_loop_across_three_hosts_unicast_only_and_under_loss(network, processes, ros_env,
-                                                               tmp_path):
+def test_loop_across_three_hosts_unicast_only_and_under_loss(
+        network, processes, ros_env, tmp_path):
     capture = tmp_path / 'bridge.json'
     sniffer = processes(network.sniffer(capture), 'sniffer')
     sniffer.wait_for_output('sniffing', timeout=10)
