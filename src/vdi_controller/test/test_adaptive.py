@@ -1,0 +1,264 @@
+"""Unit tests of the adaptive controllers against hand-written laws and the plant equations."""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import pytest
+
+from vdi_controller.adaptive import AccelerationController
+from vdi_controller.adaptive import make_controller
+from vdi_controller.adaptive import STATUS_ACTIVE
+from vdi_controller.adaptive import STATUS_FALLEN
+from vdi_controller.adaptive import STATUS_HOLD
+from vdi_controller.adaptive import TorqueController
+from vdi_controller.adaptive import true_parameters
+from vdi_estimator.estimate import STATUS_DEGRADED
+from vdi_estimator.estimate import STATUS_INVALID
+from vdi_estimator.estimate import STATUS_OK
+from vdi_sim.plant import Plant
+from vdi_sim.plant import PlantParams
+
+PLANT = PlantParams()
+
+
+@dataclass
+class Sample:
+    """The estimate fields the controllers read."""
+
+    theta: float
+    theta_dot: float
+    g_tilde: float = 9.81
+    beta: float = 0.0
+    status: int = STATUS_OK
+
+
+def random_samples(n, seed=1):
+    rng = np.random.default_rng(seed)
+    return [Sample(theta=rng.uniform(-0.5, 0.5), theta_dot=rng.uniform(-1.0, 1.0),
+                   g_tilde=rng.uniform(8.0, 12.0), beta=rng.uniform(-0.8, 0.8))
+            for _ in range(n)]
+
+
+@pytest.mark.parametrize('params, name', [
+    ({'alpha': 0.5}, 'alpha'),
+    ({'alpha': 'fast'}, 'alpha'),
+    ({'k': 0.4}, 'k'),
+    ({'k': math.nan}, 'k'),
+    ({'gamma': [1.0, 1.0]}, 'gamma'),
+    ({'gamma': [1.0, -1.0, 1.0]}, 'gamma'),
+    ({'gamma': [1.0, math.inf, 1.0]}, 'gamma'),
+    ({'theta_hat_initial': [0.0, 0.0]}, 'theta_hat_initial'),
+    ({'theta_hat_min': [0.0, 1.0, 0.0]}, 'theta_hat_min'),
+    ({'theta_hat_max': [0.0, -1.0, 0.0]}, 'theta_hat_initial'),
+    ({'theta_hat_max': [math.nan, 1.0, 1.0]}, 'theta_hat_max'),
+    ({'effort_limit': 0.0}, 'effort_limit'),
+    ({'effort_limit': -math.inf}, 'effort_limit'),
+    ({'max_inclination': math.pi / 2}, 'max_inclination'),
+    ({'max_inclination': 0.0}, 'max_inclination'),
+])
+def test_invalid_torque_parameters_are_named(params, name):
+    with pytest.raises(ValueError, match=name):
+        TorqueController(**params)
+
+
+@pytest.mark.parametrize('params, name', [
+    ({'acceleration_target': 'sideways'}, 'acceleration_target'),
+    ({'gamma': [25.0] * 3}, 'gamma'),
+    ({'gravity': 0.0}, 'gravity'),
+])
+def test_invalid_acceleration_parameters_are_named(params, name):
+    with pytest.raises(ValueError, match=name):
+        AccelerationController(**params)
+
+
+def test_make_controller_modes_and_defaults():
+    torque = make_controller('torque', acceleration_target='upright', alpha=None, k=3.0)
+    assert isinstance(torque, TorqueController)
+    assert (torque.alpha, torque.k) == (4.0, 3.0)
+    assert list(torque.gamma) == [1e3] * 3
+    accel = make_controller('acceleration', acceleration_target='upright', gamma=None)
+    assert accel.acceleration_target == 'upright'
+    assert (accel.alpha, accel.k, list(accel.gamma)) == (1.0, 4.0, [25.0] * 4)
+    assert math.isinf(accel.effort_limit)
+    with pytest.raises(ValueError, match='mode'):
+        make_controller('position')
+
+
+def test_torque_law_and_euler_step_match_the_spec():
+    gamma = np.array([10.0, 20.0, 30.0])
+    controller = TorqueController(gamma=gamma, theta_hat_initial=[1.0, 50.0, 80.0])
+    theta_hat = np.array([1.0, 50.0, 80.0])
+    t_prev = None
+    for i, s in enumerate(random_samples(20)):
+        t = 0.01 * i + 0.003 * (i % 3)  # uneven stamps: dt comes from successive t
+        r = -s.theta_dot - 4.0 * s.theta
+        y = np.array([s.theta_dot, -s.g_tilde * math.sin(s.theta), -4.0 * s.theta_dot])
+        if t_prev is not None:  # the first call has no interval, so no adaptation
+            theta_hat = theta_hat + gamma * y * r * (t - t_prev)
+        t_prev = t
+        out = controller.update(t, s)
+        assert out.status == STATUS_ACTIVE and not out.saturated
+        assert out.error == -s.theta and out.filtered_error == pytest.approx(r)
+        assert out.theta_hat == pytest.approx(tuple(theta_hat), rel=1e-12)
+        assert out.effort == pytest.approx(y @ theta_hat + 2.0 * r, rel=1e-12)
+
+
+def plant_at(actuation, beta, omega):
+    plant = Plant(PLANT, actuation)
+    plant.reset(beta, omega)
+    return plant
+
+
+def test_torque_law_with_exact_parameters_gives_the_spec_error_dynamics():
+    # I_O r_dot = Y Theta_tilde - k r, so with Theta_hat = Theta: I_O r_dot = -k r.
+    theta_exact = true_parameters('torque', PLANT)
+    controller = TorqueController(gamma=[0.0] * 3, theta_hat_initial=theta_exact)
+    for s in random_samples(10):
+        truth = plant_at('torque', s.theta, s.theta_dot).truth(0.0)
+        sample = Sample(truth.theta, truth.omega, truth.g_tilde)
+        out = controller.update(0.0, sample)
+        omega_dot = plant_at('torque', s.theta, s.theta_dot).truth(out.effort).omega_dot
+        r_dot = -omega_dot - 4.0 * s.theta_dot
+        assert PLANT.inertia_base * r_dot == pytest.approx(-2.0 * out.filtered_error, abs=1e-9)
+
+
+def test_acceleration_upright_law_gives_the_spec_error_dynamics():
+    # (A r_dot + A_dot r / 2) / r_C = Y Theta + cos(beta) F_C = -k r with Theta_hat = Theta:
+    # checks the regressor, including the 1/2 on A_dot, against the plant's equations.
+    theta_exact = true_parameters('acceleration', PLANT)
+    controller = AccelerationController('upright', gamma=[0.0] * 4,
+                                        theta_hat_initial=theta_exact, gravity=PLANT.gravity)
+    m, r_c, i_c = PLANT.mass, PLANT.com_distance, PLANT.inertia_com
+    for s in random_samples(10):
+        beta, omega = s.beta, s.theta_dot
+        out = controller.update(0.0, Sample(theta=0.0, theta_dot=omega, beta=beta))
+        omega_dot = plant_at('acceleration', beta, omega).truth(out.effort).omega_dot
+        inertia = i_c + m * r_c ** 2 * math.sin(beta) ** 2
+        inertia_dot = 2.0 * m * r_c ** 2 * math.sin(beta) * math.cos(beta) * omega
+        r = out.filtered_error
+        r_dot = -omega_dot - omega
+        lhs = (inertia * r_dot + 0.5 * inertia_dot * r) / r_c
+        assert lhs == pytest.approx(-4.0 * r, abs=1e-9)
+
+
+def test_acceleration_dea_target_regulates_theta():
+    controller = AccelerationController('dea')
+    out = controller.update(0.0, Sample(theta=0.1, theta_dot=0.2, beta=0.5))
+    assert out.error == -0.1 and out.filtered_error == pytest.approx(-0.2 - 0.1)
+    upright = AccelerationController('upright')
+    out = upright.update(0.0, Sample(theta=0.1, theta_dot=0.2, beta=0.5))
+    assert out.error == -0.5 and out.filtered_error == pytest.approx(-0.2 - 0.5)
+
+
+def test_saturation_flag_is_honest():
+    limited = TorqueController(effort_limit=150.0, theta_hat_initial=[0.0, 100.0, 150.0])
+    free = TorqueController(theta_hat_initial=[0.0, 100.0, 150.0])
+    seen = set()
+    t = 0.0
+    for s in random_samples(200, seed=3):
+        t += 0.01
+        a, b = limited.update(t, s), free.update(t, s)
+        assert a.effort_unsaturated == b.effort  # same adaptation, same law
+        assert a.effort == min(max(b.effort, -150.0), 150.0)
+        assert a.saturated == (abs(b.effort) > 150.0)
+        seen.add(a.saturated)
+    assert seen == {True, False}
+
+
+def test_freeze_when_saturated_keeps_theta_hat():
+    controller = TorqueController(effort_limit=1.0, freeze_when_saturated=True)
+    controller.update(0.0, Sample(0.3, 0.0))
+    out = controller.update(0.01, Sample(0.3, 0.0))
+    assert out.saturated and out.theta_hat == (0.0, 0.0, 0.0)
+    unfrozen = TorqueController(effort_limit=1.0)
+    unfrozen.update(0.0, Sample(0.3, 0.0))
+    assert unfrozen.update(0.01, Sample(0.3, 0.0)).theta_hat[1] > 0.0
+
+
+def test_projection_keeps_theta_hat_in_the_box():
+    low, high = np.array([0.0, 0.0, 0.0]), np.array([5.0, 200.0, 300.0])
+    controller = TorqueController(theta_hat_min=low, theta_hat_max=high)
+    t = 0.0
+    hits = np.zeros(3, dtype=bool)
+    for s in random_samples(300, seed=5):
+        t += 0.01
+        theta_hat = np.array(controller.update(t, s).theta_hat)
+        assert np.all(theta_hat >= low) and np.all(theta_hat <= high)
+        hits |= (theta_hat == low) | (theta_hat == high)
+    assert hits.all()  # every component reached a bound, so the clip was exercised
+
+
+def test_projection_stops_outward_motion_only():
+    controller = TorqueController(gamma=[0.0, 1e3, 0.0], theta_hat_initial=[0.0, 10.0, 0.0],
+                                  theta_hat_max=[math.inf, 10.0, math.inf])
+    # theta > 0 at rest: r = -4 theta, Y2 = -g sin(theta), so the rate of m r_C is positive.
+    controller.update(0.0, Sample(0.1, 0.0))
+    assert controller.update(0.01, Sample(0.1, 0.0)).theta_hat[1] == 10.0
+    inward = controller.update(0.02, Sample(0.1, -1.0))  # r = 0.6 > 0 with Y2 < 0: inward
+    assert inward.theta_hat[1] < 10.0
+
+
+@pytest.mark.parametrize('sample', [
+    None,
+    Sample(0.1, 0.0, status=STATUS_INVALID),
+    Sample(math.nan, 0.0),
+    Sample(0.1, math.inf),
+    Sample(0.1, 0.0, g_tilde=math.nan),
+])
+def test_unusable_input_holds_and_restarts_the_time_reference(sample):
+    controller = TorqueController()
+    controller.update(0.0, Sample(0.1, 0.0))
+    before = controller.update(0.01, Sample(0.1, 0.0)).theta_hat
+    out = controller.update(0.02, sample)
+    assert (out.status, out.effort, out.saturated) == (STATUS_HOLD, 0.0, False)
+    assert out.theta_hat == before and out.message
+    # No Euler step spans the hold: the next sample does not adapt.
+    assert controller.update(5.0, Sample(0.1, 0.0)).theta_hat == before
+
+
+def test_degraded_estimates_are_used():
+    out = TorqueController().update(0.0, Sample(0.1, 0.0, status=STATUS_DEGRADED))
+    assert out.status == STATUS_ACTIVE and out.effort != 0.0
+
+
+def test_acceleration_mode_holds_without_beta():
+    out = AccelerationController('dea').update(0.0, Sample(0.1, 0.0, beta=math.nan))
+    assert out.status == STATUS_HOLD and out.effort == 0.0
+
+
+def test_fallen_latches_until_reset():
+    controller = TorqueController(max_inclination=math.radians(30.0))
+    assert controller.update(0.0, Sample(math.radians(29.0), 0.0)).status == STATUS_ACTIVE
+    out = controller.update(0.01, Sample(math.radians(31.0), 0.0))
+    assert out.fallen and out.effort == 0.0
+    assert controller.update(0.02, Sample(0.0, 0.0)).status == STATUS_FALLEN
+    assert controller.update(0.03, None).status == STATUS_FALLEN
+    controller.reset()
+    assert controller.update(0.04, Sample(0.0, 0.0)).status == STATUS_ACTIVE
+
+
+def test_acceleration_mode_falls_on_beta_not_theta():
+    controller = AccelerationController('upright', max_inclination=math.radians(60.0))
+    # Body upright on a hard-accelerating base: theta is large, beta is not.
+    out = controller.update(0.0, Sample(math.radians(-70.0), 0.0, beta=0.0))
+    assert out.status == STATUS_ACTIVE
+    assert controller.update(0.01, Sample(0.0, 0.0, beta=math.radians(61.0))).fallen
+
+
+def test_time_going_backwards_skips_one_step():
+    controller = TorqueController()
+    controller.update(1.0, Sample(0.1, 0.0))
+    before = controller.update(1.01, Sample(0.1, 0.0)).theta_hat
+    out = controller.update(0.0, Sample(0.1, 0.0))
+    assert out.status == STATUS_ACTIVE and out.theta_hat == before and 'backwards' in out.message
+    assert controller.update(0.01, Sample(0.1, 0.0)).theta_hat != before
+
+
+def test_reset_restores_the_initial_estimate():
+    controller = TorqueController(theta_hat_initial=[1.0, 2.0, 3.0])
+    for t, s in enumerate(random_samples(5)):
+        controller.update(0.01 * t, s)
+    assert controller.theta_hat != (1.0, 2.0, 3.0)
+    controller.reset()
+    assert controller.theta_hat == (1.0, 2.0, 3.0)

@@ -1,0 +1,249 @@
+"""
+Closed-loop tests against the spec's reference results and analytic truth.
+
+Paper Table I with I_C = m L^2 / 12, datasheet noise and a 100 Hz loop unless a test says
+otherwise; one fixed seed (the harness default), not chosen to pass.
+"""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from vdi_controller.adaptive import AccelerationController
+from vdi_controller.adaptive import STATUS_HOLD
+from vdi_controller.adaptive import TorqueController
+from vdi_controller.adaptive import true_parameters
+from vdi_controller.harness import run_closed_loop
+from vdi_controller.harness import Scenario
+from vdi_controller.harness import settle_time
+from vdi_estimator.estimate import STATUS_INVALID
+from vdi_sim.plant import PlantParams
+from vdi_sim.profiles import make_profile
+
+PLANT = PlantParams(mass=85.0, com_distance=1.25, inertia_com=85.0 * 1.8 ** 2 / 12.0,
+                    damping=2.0)
+QUIET = {'accel_noise_density': 0.0, 'gyro_noise_density': 0.0}
+HALF_DEGREE = math.radians(0.5)
+
+
+def torque(theta0_deg, **kwargs):
+    return Scenario(mode='torque', initial_beta=math.radians(theta0_deg), plant=PLANT, **kwargs)
+
+
+def acceleration(beta0_deg, target, **kwargs):
+    return Scenario(mode='acceleration', initial_beta=math.radians(beta0_deg), plant=PLANT,
+                    controller={'acceleration_target': target}, **kwargs)
+
+
+def last_second(result, values):
+    return values[result.t >= result.t[-1] - 1.0]
+
+
+def test_sampling_convention_and_determinism():
+    result = run_closed_loop(torque(10.0, duration=1.0))
+    # The truth at t_k carries the effort held since t_{k-1}; the first sample sees none.
+    assert result.truth['effort'][0] == 0.0
+    np.testing.assert_array_equal(result.truth['effort'][1:], result.effort[:-1])
+    np.testing.assert_allclose(result.t, np.arange(101) / 100.0, rtol=0, atol=1e-12)
+    again = run_closed_loop(torque(10.0, duration=1.0))
+    np.testing.assert_array_equal(result.truth['theta'], again.truth['theta'])
+    other = run_closed_loop(torque(10.0, duration=1.0, seed=1))
+    assert not np.array_equal(result.truth['theta'], other.truth['theta'])
+
+
+def test_ten_seconds_run_well_under_real_time():
+    scenario = torque(10.0)
+    best = math.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        run_closed_loop(scenario)
+        best = min(best, time.perf_counter() - start)
+    assert best < 1.0
+
+
+def test_settle_time_definition():
+    t = np.arange(6.0)
+    assert settle_time(t, np.array([5.0, 0.0, 2.0, 0.0, 0.0, 0.0]), 1.0) == 3.0
+    assert settle_time(t, np.zeros(6), 1.0) == 0.0
+    assert settle_time(t, np.array([0.0] * 5 + [2.0]), 1.0) == math.inf
+    assert settle_time(t, np.zeros(6), 1.0, fell=True) == math.inf
+
+
+@pytest.mark.parametrize('theta0', [7.0, 8.0, 9.0, 10.0])
+def test_torque_mode_paper_angles(theta0):
+    result = run_closed_loop(torque(theta0))
+    assert not result.fell
+    assert result.settle_time <= 2.0  # into +-0.5 deg and stays to the end
+    assert math.degrees(result.steady_rms) <= 0.15
+    assert result.peak_effort <= 900.0
+    # Steady RMS against the linearized loop driven by the closed form's theta noise: with the
+    # gains K_p = m^ r_C^ g + k alpha, c = K_d - K_d^ + alpha I_O^ + k reached by adaptation,
+    # var theta = sigma^2 / f_s * K_p^2 / (2 c (K_p - m r_C g)).
+    steady = result.t >= 0.5 * result.scenario.duration
+    k_d_hat, mass_com_hat, inertia_hat = result.theta_hat[steady].mean(axis=0)
+    g = PLANT.gravity
+    stiffness = mass_com_hat * g + 2.0 * 4.0
+    damping = PLANT.damping - k_d_hat + 4.0 * inertia_hat + 2.0
+    sigma = result.scenario.accel_noise_density * math.sqrt(50.0) * math.sqrt(0.5 + 2 * 8 ** 2) / g
+    predicted = sigma * stiffness * math.sqrt(
+        1.0 / (100.0 * 2.0 * damping * (stiffness - PLANT.mass * PLANT.com_distance * g)))
+    assert result.steady_rms == pytest.approx(predicted, rel=0.25)
+
+
+def test_torque_mode_ten_degrees_matches_the_spec_reference():
+    result = run_closed_loop(torque(10.0))
+    # Spec section 5: into +-0.5 deg in 1.5-1.6 s, RMS 0.11-0.13 deg, torque -690..+630 N m.
+    assert 1.4 <= result.settle_time <= 1.7
+    assert 0.10 <= math.degrees(result.steady_rms) <= 0.14
+    assert -760.0 <= result.effort_min <= -600.0 and 550.0 <= result.effort_max <= 700.0
+
+
+@pytest.mark.parametrize('beta0', [15.0, 20.0, 25.0, 30.0])
+def test_acceleration_dea_target(beta0):
+    quiet = run_closed_loop(acceleration(beta0, 'dea', **QUIET))
+    assert not quiet.fell
+    assert abs(quiet.truth['theta'][-1]) < HALF_DEGREE
+    assert np.all(quiet.effort > 0.0)
+    assert math.radians(47.0) < quiet.truth['beta'][-1] < math.radians(53.0)
+    assert quiet.effort.max() < 3200.0
+    noisy = run_closed_loop(acceleration(beta0, 'dea'))
+    assert not noisy.fell and np.all(noisy.effort > 0.0)
+    # The base force passes the estimate's noise straight into a_h and so into the DEA: theta
+    # jitters by about 1 deg per sample (see the report); the body sits on the DEA on average.
+    assert abs(np.mean(last_second(noisy, noisy.truth['theta']))) < HALF_DEGREE
+    assert np.std(last_second(noisy, noisy.truth['beta'])) < math.radians(0.5)
+
+
+@pytest.mark.parametrize('beta0', [15.0, 30.0])
+def test_acceleration_dea_continuous_limit_matches_the_spec_reference(beta0):
+    # Spec section 6: beta settles at 49-52 deg, F_C within 4..3000 N, a_h peaks at 32-37 and
+    # settles at 11-13 m/s^2 (continuous time; at 100 Hz beta ends about 1 deg lower).
+    result = run_closed_loop(acceleration(beta0, 'dea', rate_hz=1000.0, substeps=1, **QUIET))
+    assert math.radians(49.0) <= result.truth['beta'][-1] <= math.radians(52.5)
+    assert 3.0 <= result.effort_min and result.effort_max <= 3000.0
+    a_h = result.truth['base_acceleration']
+    assert 32.0 <= a_h.max() <= 37.0 and 11.0 <= a_h[-1] <= 13.0
+
+
+@pytest.mark.parametrize('beta0', [15.0, 20.0, 25.0, 30.0])
+def test_acceleration_upright_target(beta0):
+    quiet = run_closed_loop(acceleration(beta0, 'upright', **QUIET))
+    assert not quiet.fell and abs(quiet.truth['beta'][-1]) < HALF_DEGREE
+    assert quiet.effort_min > -600.0 and quiet.effort_max < 3600.0
+    # beta = theta + acos(g / g~) is ill-conditioned near upright; the gyro's centripetal term
+    # keeps g~ quiet enough (with the accelerometers' it is 16x noisier, see the report).
+    noisy = run_closed_loop(acceleration(beta0, 'upright',
+                                         estimator={'centripetal_source': 'gyro'}))
+    beta = last_second(noisy, noisy.truth['beta'])
+    assert not noisy.fell
+    assert abs(np.mean(beta)) < HALF_DEGREE and np.sqrt(np.mean(beta ** 2)) < HALF_DEGREE
+
+
+def test_square_wave_base_keeps_the_body_on_the_dea():
+    period = 6.0
+    nominal = np.array(true_parameters('torque', PLANT))
+    low, high = np.zeros(3), 3.0 * nominal
+    scenario = torque(0.0, duration=60.0,
+                      base_profile=make_profile('square', amplitude=2.0, period=period),
+                      controller={'theta_hat_min': low, 'theta_hat_max': high,
+                                  'effort_limit': 1500.0})
+    result = run_closed_loop(scenario)
+    assert not result.fell
+    ends = [np.searchsorted(result.t, t - 1e-9) - 1 for t in np.arange(3.0, 60.1, period / 2)]
+    assert len(ends) == 20
+    assert np.all(np.abs(result.truth['theta'][ends]) < HALF_DEGREE)
+    # The DEA really stepped by 2 atan(2 / g) = 23 deg each half period.
+    assert np.ptp(result.truth['phi']) == pytest.approx(2 * math.atan2(2.0, 9.81), rel=1e-6)
+    assert np.all(result.theta_hat >= low) and np.all(result.theta_hat <= high)
+    assert result.peak_effort <= 1500.0
+
+
+class PrintedSignTorqueController(TorqueController):
+    """The paper's eq 24 as printed, T = Y theta_hat - k r (a sign slip)."""
+
+    def _effort(self, theta_hat, regressor, filtered, *values):
+        return super()._effort(theta_hat, regressor, filtered) - 2.0 * self.k * filtered
+
+
+@pytest.mark.parametrize('controller_class, sign', [
+    (TorqueController, -1.0), (PrintedSignTorqueController, 1.0)])
+def test_printed_sign_diverges_and_corrected_converges(controller_class, sign):
+    # With Theta_hat = Theta and Gamma = 0, I_O r_dot = -+ k r exactly: r(t) = r0 exp(-+k t / I_O).
+    controller = controller_class(gamma=[0.0] * 3,
+                                  theta_hat_initial=true_parameters('torque', PLANT))
+    result = run_closed_loop(torque(7.0, **QUIET), controller=controller)
+    r = -result.truth['omega'] - 4.0 * result.truth['theta']
+    expected = np.exp(sign * 2.0 * result.t / PLANT.inertia_base)
+    np.testing.assert_allclose(r / r[0], expected, rtol=2e-3)
+    theta = np.abs(result.truth['theta'])
+    assert (theta[-1] > 1.1 * theta[0]) if sign > 0 else (theta[-1] < 0.9 * theta[0])
+
+
+def lyapunov_torque(result, gamma):
+    theta, omega = result.truth['theta'], result.truth['omega']
+    r, e = -omega - 4.0 * theta, -theta
+    v = 0.5 * PLANT.inertia_base * r ** 2 + 0.5 * e ** 2
+    if gamma:
+        error = np.array(true_parameters('torque', PLANT)) - result.theta_hat
+        v = v + 0.5 * np.sum(error ** 2, axis=1) / gamma
+    # V_dot <= -(k - 1/2) r^2 - (alpha - 1/2) e^2, integrated with the trapezoid rule.
+    dissipation = 1.5 * r ** 2 + 3.5 * e ** 2
+    steps = 0.5 * (dissipation[1:] + dissipation[:-1]) * np.diff(result.t)
+    bound = np.concatenate(([0.0], np.cumsum(steps)))
+    return v, bound
+
+
+def test_lyapunov_function_is_non_increasing_with_exact_parameters():
+    controller = TorqueController(gamma=[0.0] * 3,
+                                  theta_hat_initial=true_parameters('torque', PLANT))
+    result = run_closed_loop(torque(10.0, duration=3.0, rate_hz=1000.0, substeps=1, **QUIET),
+                             controller=controller)
+    v, bound = lyapunov_torque(result, 0.0)
+    assert np.all(np.diff(v) < 0.0)
+    assert np.all(v - v[0] <= -bound + 1e-9)
+
+
+def test_lyapunov_function_with_adaptation_is_non_increasing_up_to_sampling():
+    result = run_closed_loop(torque(10.0, duration=3.0, rate_hz=1000.0, substeps=1, **QUIET))
+    v, bound = lyapunov_torque(result, 1e3)
+    assert np.max(np.diff(v) / v[:-1]) < 1e-4
+    # An Euler step of theta_hat adds |delta theta_hat|^2 / (2 Gamma) > 0 to V, O(dt) in total:
+    # with that removed the continuous-time dissipation inequality holds.
+    euler = 0.5 * np.sum(np.diff(result.theta_hat, axis=0) ** 2, axis=1) / 1e3
+    assert np.all(v - v[0] - np.concatenate(([0.0], np.cumsum(euler))) <= -bound + 1e-9)
+
+
+@pytest.mark.parametrize('gamma', [0.0, 25.0])
+def test_lyapunov_function_of_the_upright_target_is_non_increasing(gamma):
+    exact = np.array(true_parameters('acceleration', PLANT))
+    controller = AccelerationController('upright', gamma=[gamma] * 4,
+                                        theta_hat_initial=exact if gamma == 0.0 else [0.0] * 4)
+    scenario = acceleration(20.0, 'upright', duration=3.0, rate_hz=1000.0, substeps=1, **QUIET)
+    result = run_closed_loop(scenario, controller=controller)
+    beta, omega = result.truth['beta'], result.truth['omega']
+    r, e = -omega - beta, -beta
+    inertia = PLANT.inertia_com + PLANT.mass * PLANT.com_distance ** 2 * np.sin(beta) ** 2
+    v = inertia * r ** 2 / (2.0 * PLANT.com_distance) + 0.5 * e ** 2
+    if gamma:
+        v = v + 0.5 * np.sum((exact - result.theta_hat) ** 2, axis=1) / gamma
+    assert np.all(np.diff(v) <= 0.0)
+
+
+def test_invalid_estimates_are_never_acted_on():
+    # A heave beyond g makes the base's specific force vanish: the estimator reports INVALID.
+    heave = make_profile('none', heave_amplitude=12.0, heave_period=2.0)
+    result = run_closed_loop(torque(5.0, duration=3.0, base_profile=heave))
+    invalid = result.estimate['status'] == STATUS_INVALID
+    assert invalid.any() and not invalid.all()
+    assert np.all(result.effort[invalid] == 0.0)
+    assert np.all(result.control['status'][invalid] == STATUS_HOLD)
+    assert np.all(result.control['status'][~invalid] != STATUS_HOLD)
+
+
+def test_fall_stops_the_run():
+    result = run_closed_loop(torque(40.0, duration=5.0, controller={'effort_limit': 100.0}))
+    assert result.fell and math.isinf(result.settle_time)
+    assert result.t[-1] < 5.0 and result.peak_effort <= 100.0
+    assert result.saturated.any()

@@ -1,0 +1,276 @@
+"""
+Adaptive balance controllers of vdi-model.md sections 5 and 6 (pure numpy, no ROS).
+
+Both controllers share one sampled-data scheme:
+
+* ``update(t, estimate)`` computes the tracking error e, the filtered error r and the regressor Y
+  from the estimate at t, advances the parameter estimate by one Euler step with the rate of this
+  sample, theta_hat += Gamma Y^T r dt with dt = t - t_prev (the interval that ends at t), projects
+  it onto the box [theta_hat_min, theta_hat_max], and returns the effort Y theta_hat + k r (torque
+  mode) for the interval that starts at t. Using the newest rate rather than the previous one
+  (explicit Euler) keeps the adaptation loop free of a one-sample delay: at 100 Hz it tracks the
+  continuous-time solution more closely, and at 10 Hz the paper's Gamma = 1e3 stays stable where
+  explicit Euler diverges. The first call after construction, ``reset()`` or a hold has no
+  interval, so it does not adapt (dt = 0). The harness and the ROS node both call this class,
+  so they integrate the same way.
+* Projection: the Euler step is clipped into the box. For a box and a diagonal Gamma this is
+  the projection of the adaptation law: a component on a bound stops moving outward and keeps
+  moving inward, the others are untouched (zeroing the outward rate first would change
+  nothing). With the true parameters inside the box the Lyapunov argument of the spec holds.
+* Saturation: the effort is clipped to +-effort_limit; ``saturated`` is true exactly when the
+  clip changed it. Anti-windup is the projection: adapting while saturated is what lets the law
+  recover large angles, and a box keeps that adaptation bounded. Largest recoverable angle from
+  rest with a 1000 N m limit (static limit asin(1000 / (m r_C g)) = 74 deg): 71 deg with a box
+  of 3x Table I, 44 deg without a box, 38.5 deg either way with ``freeze_when_saturated``, which
+  skips adaptation on saturated samples so that the inertia estimate that damps the return
+  swing stays small. Without a box the freeze does limit the windup (+-2 m/s^2 square wave,
+  1500 N m, 60 s: m r_C estimate 1.4e3 and 3 % of the samples saturated with it, 9.4e3 and 17 %
+  without), so it is offered, off by default. With it, a sample whose adapted effort would be
+  clipped keeps the previous theta_hat.
+* Fall: once the watched angle (theta in torque mode, beta in acceleration mode, where
+  cos(beta) -> 0 makes the base force useless) exceeds max_inclination the controller latches
+  STATUS_FALLEN with zero effort until ``reset()``.
+* Unusable input (None, an INVALID estimate, or a non-finite field the law needs) returns a
+  STATUS_HOLD output with zero effort, does not adapt, and restarts the time reference so that
+  no Euler step spans the gap. A time that goes backwards restarts it as well.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from vdi_estimator.estimate import STATUS_INVALID
+
+# Values of vdi_msgs/ControllerState.
+STATUS_ACTIVE = 0
+STATUS_HOLD = 1
+STATUS_STALE_INPUT = 2
+STATUS_FALLEN = 3
+
+MODES = ('torque', 'acceleration')
+ACCELERATION_TARGETS = ('dea', 'upright')
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """The answer to one sample; the fields of vdi_msgs/ControllerState."""
+
+    effort: float
+    effort_unsaturated: float
+    saturated: bool
+    error: float
+    filtered_error: float
+    theta_hat: tuple
+    status: int = STATUS_ACTIVE
+    message: str = ''
+
+    @property
+    def fallen(self):
+        """Return True when the controller has latched FALLEN."""
+        return self.status == STATUS_FALLEN
+
+
+def _positive_scalar(name, value, minimum, allow_inf=False):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if math.isnan(value) or (math.isinf(value) and not allow_inf) or value <= minimum:
+        raise ValueError(f'{name} must be > {minimum}{" or inf" if allow_inf else ""}, '
+                         f'got {value}')
+    return value
+
+
+def _vector(name, value, size, finite=True):
+    try:
+        array = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a list of {size} numbers, got {value!r}') from None
+    if array.size != size:
+        raise ValueError(f'{name} must have {size} elements, got {array.size}')
+    if np.isnan(array).any() or (finite and not np.isfinite(array).all()):
+        raise ValueError(f'{name} must be {"finite" if finite else "not NaN"}, got {value!r}')
+    return array
+
+
+class _AdaptiveController:
+    """Common sampled-data machinery; subclasses supply the error, regressor and effort law."""
+
+    size = 0
+
+    def __init__(self, alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
+                 effort_limit, max_inclination, freeze_when_saturated):
+        # alpha, k > 1/2 make V-dot negative definite (spec section 5).
+        self.alpha = _positive_scalar('alpha', alpha, 0.5)
+        self.k = _positive_scalar('k', k, 0.5)
+        self.gamma = _vector('gamma', gamma, self.size)
+        if (self.gamma < 0).any():
+            raise ValueError(f'gamma must be >= 0, got {list(self.gamma)}')
+        self.theta_hat_initial = _vector('theta_hat_initial', theta_hat_initial, self.size)
+        self.theta_hat_min = _vector('theta_hat_min', theta_hat_min, self.size, finite=False)
+        self.theta_hat_max = _vector('theta_hat_max', theta_hat_max, self.size, finite=False)
+        if (self.theta_hat_min > self.theta_hat_initial).any():
+            raise ValueError('theta_hat_min must be <= theta_hat_initial element-wise, got '
+                             f'{list(self.theta_hat_min)} > {list(self.theta_hat_initial)}')
+        if (self.theta_hat_initial > self.theta_hat_max).any():
+            raise ValueError('theta_hat_initial must be <= theta_hat_max element-wise, got '
+                             f'{list(self.theta_hat_initial)} > {list(self.theta_hat_max)}')
+        self.effort_limit = _positive_scalar('effort_limit', effort_limit, 0.0, allow_inf=True)
+        self.max_inclination = _positive_scalar('max_inclination', max_inclination, 0.0)
+        if self.max_inclination >= math.pi / 2:
+            raise ValueError(f'max_inclination must be < pi/2, got {self.max_inclination}')
+        self.freeze_when_saturated = bool(freeze_when_saturated)
+        self.reset()
+
+    def reset(self):
+        """Restore theta_hat_initial, clear FALLEN and the time reference."""
+        self._theta_hat = self.theta_hat_initial.copy()
+        self._fallen = False
+        self._restart()
+
+    @property
+    def theta_hat(self):
+        """Return the current parameter estimate as a tuple."""
+        return tuple(float(x) for x in self._theta_hat)
+
+    def update(self, t, estimate):
+        """Answer the estimate of sample time t (s) with the effort to hold from t on."""
+        if estimate is None or getattr(estimate, 'status', 0) == STATUS_INVALID:
+            return self._hold(math.nan, math.nan, 'no valid estimate')
+        values = self._inputs(estimate)
+        if not (math.isfinite(t) and all(math.isfinite(v) for v in values)):
+            return self._hold(math.nan, math.nan, 'non-finite input')
+        error, filtered, regressor, angle = self._law(*values)
+        if self._fallen or abs(angle) > self.max_inclination:
+            self._fallen = True
+            self._restart()
+            return ControlOutput(0.0, 0.0, False, error, filtered, self.theta_hat,
+                                 STATUS_FALLEN, 'inclination beyond max_inclination')
+        candidate, message = self._adapted(t, regressor, filtered)
+        unsaturated = self._effort(candidate, regressor, filtered, *values)
+        if abs(unsaturated) > self.effort_limit and self.freeze_when_saturated:
+            candidate = self._theta_hat
+            unsaturated = self._effort(candidate, regressor, filtered, *values)
+        self._theta_hat = candidate
+        self._t_prev = t
+        effort = min(max(unsaturated, -self.effort_limit), self.effort_limit)
+        return ControlOutput(effort, unsaturated, effort != unsaturated, error, filtered,
+                             self.theta_hat, STATUS_ACTIVE, message)
+
+    def _adapted(self, t, regressor, filtered):
+        """Return theta_hat after the projected Euler step that ends at t, and a message."""
+        if self._t_prev is None:
+            return self._theta_hat, ''
+        dt = t - self._t_prev
+        if dt < 0.0:
+            return self._theta_hat, 'time went backwards: adaptation step skipped'
+        step = self.gamma * regressor * filtered * dt
+        return np.clip(self._theta_hat + step, self.theta_hat_min, self.theta_hat_max), ''
+
+    def _restart(self):
+        self._t_prev = None
+
+    def _hold(self, error, filtered, message):
+        self._restart()
+        status = STATUS_FALLEN if self._fallen else STATUS_HOLD
+        return ControlOutput(0.0, 0.0, False, error, filtered, self.theta_hat, status, message)
+
+
+class TorqueController(_AdaptiveController):
+    """
+    Torque at the base, regulating theta to the DEA (spec section 5, sign corrected).
+
+    e = -theta, r = -theta_dot - alpha theta, Y = [theta_dot, -g~ sin theta, -alpha theta_dot],
+    Theta = [K_d, m r_C, I_O], T = Y theta_hat + k r, theta_hat_dot = Gamma Y^T r.
+    """
+
+    size = 3
+
+    def __init__(self, alpha=4.0, k=2.0, gamma=(1e3, 1e3, 1e3),
+                 theta_hat_initial=(0.0, 0.0, 0.0), theta_hat_min=(-math.inf,) * 3,
+                 theta_hat_max=(math.inf,) * 3, effort_limit=math.inf,
+                 max_inclination=math.radians(75.0), freeze_when_saturated=False):
+        super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
+                         effort_limit, max_inclination, freeze_when_saturated)
+
+    @staticmethod
+    def _inputs(estimate):
+        return estimate.theta, estimate.theta_dot, estimate.g_tilde
+
+    def _law(self, theta, theta_dot, g_tilde):
+        filtered = -theta_dot - self.alpha * theta
+        regressor = np.array([theta_dot, -g_tilde * math.sin(theta), -self.alpha * theta_dot])
+        return -theta, filtered, regressor, theta
+
+    def _effort(self, theta_hat, regressor, filtered, *values):
+        return float(regressor @ theta_hat) + self.k * filtered
+
+
+class AccelerationController(_AdaptiveController):
+    """
+    Horizontal base force, the postural throttle (spec section 6).
+
+    Target 'dea': e = -theta, r = -omega - alpha theta (the body leans onto the DEA and the base
+    keeps accelerating); target 'upright': e = -beta, r = -omega - alpha beta.
+    Y = [omega, -alpha omega, -g sin b, ((omega + r) cos b - alpha sin b) sin b omega],
+    Theta = [K_d/r_C, I_C/r_C, m, m r_C], F_C = -(Y theta_hat + k r) / cos b with b = beta.
+    """
+
+    size = 4
+
+    def __init__(self, acceleration_target='dea', alpha=1.0, k=4.0, gamma=(25.0,) * 4,
+                 theta_hat_initial=(0.0,) * 4, theta_hat_min=(-math.inf,) * 4,
+                 theta_hat_max=(math.inf,) * 4, effort_limit=math.inf,
+                 max_inclination=math.radians(75.0), gravity=9.81, freeze_when_saturated=False):
+        if acceleration_target not in ACCELERATION_TARGETS:
+            raise ValueError(f'acceleration_target must be one of {ACCELERATION_TARGETS}, '
+                             f'got {acceleration_target!r}')
+        self.acceleration_target = acceleration_target
+        self.gravity = _positive_scalar('gravity', gravity, 0.0)
+        super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
+                         effort_limit, max_inclination, freeze_when_saturated)
+
+    @staticmethod
+    def _inputs(estimate):
+        return estimate.theta, estimate.theta_dot, estimate.beta
+
+    def _law(self, theta, omega, beta):
+        angle = theta if self.acceleration_target == 'dea' else beta
+        filtered = -omega - self.alpha * angle
+        s, c = math.sin(beta), math.cos(beta)
+        regressor = np.array([omega, -self.alpha * omega, -self.gravity * s,
+                              ((omega + filtered) * c - self.alpha * s) * s * omega])
+        return -angle, filtered, regressor, beta
+
+    def _effort(self, theta_hat, regressor, filtered, theta, omega, beta):
+        return -(float(regressor @ theta_hat) + self.k * filtered) / math.cos(beta)
+
+
+def make_controller(mode, acceleration_target='dea', **params):
+    """
+    Build the controller of mode 'torque' or 'acceleration' from ROS parameter names.
+
+    Parameters whose value is None take the mode's default (the paper's gains), so one set of
+    node parameters serves both modes; acceleration_target is used by the acceleration mode only.
+    """
+    params = {name: value for name, value in params.items() if value is not None}
+    if mode == 'torque':
+        return TorqueController(**params)
+    if mode == 'acceleration':
+        return AccelerationController(acceleration_target=acceleration_target, **params)
+    raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+
+
+def true_parameters(mode, plant):
+    """
+    Return the exact Theta of the mode for a plant (anything with PlantParams' fields).
+
+    torque: [K_d, m r_C, I_O]; acceleration: [K_d / r_C, I_C / r_C, m, m r_C].
+    """
+    m, r_c, i_c, k_d = plant.mass, plant.com_distance, plant.inertia_com, plant.damping
+    if mode == 'torque':
+        return (k_d, m * r_c, i_c + m * r_c ** 2)
+    if mode == 'acceleration':
+        return (k_d / r_c, i_c / r_c, m, m * r_c)
+    raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
