@@ -172,7 +172,9 @@ class DeaTiltResolver:
         gravity = self._gravity
         if g_tilde >= gravity:
             return math.acos(gravity / g_tilde)
-        if gravity - g_tilde <= self._noise_sigmas * math.sqrt(max(g_tilde_variance, 0.0)):
+        # The floor covers rounding when the variance is zero (noise-free input).
+        margin = self._noise_sigmas * math.sqrt(max(g_tilde_variance, 0.0)) + 1e-12 * gravity
+        if gravity - g_tilde <= margin:
             return 0.0
         return math.nan
 
