@@ -73,3 +73,24 @@ def test_bad_run_time_set_is_rejected_and_changes_nothing(context):
     assert node.set_parameters([RosParameter('mode', value='acceleration')])[0].successful
     assert table.values['mode'] == 'acceleration'
     assert not node.set_parameters([RosParameter('rate_hz', value=50.0)])[0].successful
+
+
+FOLLOWING_ROWS = [
+    Parameter('mode', 'torque', 'actuation', choices=('torque', 'acceleration')),
+    Parameter('torque.gain', 4.0, 'gain of the torque mode', low=0.0, high=10.0),
+    Parameter('acceleration.gain', 1.0, 'gain of the acceleration mode', low=0.0, high=10.0),
+    Parameter('gain', 4.0, 'gain of the active mode', low=0.0, high=10.0,
+              default_from=lambda values: values[values['mode'] + '.gain']),
+]
+
+
+@pytest.mark.parametrize('overrides,gain', [
+    ((), 4.0),
+    ((('mode', 'acceleration'),), 1.0),
+    ((('mode', 'acceleration'), ('acceleration.gain', 2.5)), 2.5),
+    ((('mode', 'acceleration'), ('gain', 7.0)), 7.0),
+])
+def test_default_from_earlier_rows_unless_given(context, overrides, gain):
+    node = make_node(context, overrides)
+    assert ParameterTable(FOLLOWING_ROWS).declare(node)['gain'] == gain
+    assert node.get_parameter('gain').value == gain

@@ -32,6 +32,9 @@ class Parameter:
     choices: Optional[Sequence[str]] = None
     length: Optional[int] = None         # required list length
     read_only: bool = False              # fixed at start-up (e.g. the sample rate)
+    # Start-up default computed from the values of the rows declared before this one (e.g. a
+    # gain that follows the selected mode); `default` is what it gives with those at theirs.
+    default_from: Optional[Callable[[dict], Any]] = None
 
     def descriptor(self):
         constraints = []
@@ -84,8 +87,9 @@ class ParameterTable:
     def declare(self, node):
         """Declare every parameter on node; raise ParameterError on a bad start-up value."""
         for row in self._rows.values():
+            default = row.default_from(self.values) if row.default_from else row.default
             try:
-                value = node.declare_parameter(row.name, row.default, row.descriptor()).value
+                value = node.declare_parameter(row.name, default, row.descriptor()).value
             except ParameterException as error:
                 raise ParameterError(f"parameter '{row.name}': {error}") from error
             reason = row.validate(value)

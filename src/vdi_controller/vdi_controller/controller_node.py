@@ -1,18 +1,416 @@
-"""ROS 2 node vdi_controller (placeholder until its issue lands)."""
+"""
+ROS 2 node vdi_controller: the adaptive balance controller on the inclination topic.
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+Each `inclination` is converted to an Estimate and answered by the pure controller of
+vdi_controller.adaptive: `effort` (stamped with the inclination's stamp), `controller/state`
+and, when `forward_command_topic` is set, the effort as a one-element Float64MultiArray for
+ros2_control's JointGroupEffortController.
+
+Statuses (vdi_msgs/ControllerState):
+* ACTIVE: the effort answers the inclination with the same stamp.
+* HOLD: effort 0 while `enabled` is false, before the first usable inclination, and after a
+  mode switch or controller/reset until the next one.
+* STALE_INPUT: no usable inclination for input_timeout s of node time (a timer checks every
+  input_timeout / 10 s, so it follows /clock with use_sim_time): effort 0 at once, stamped now.
+* FALLEN: |theta| (torque mode) or |beta| (acceleration mode) beyond max_inclination: effort 0
+  on every inclination, latched until controller/reset.
+INVALID inclinations are never acted on: nothing is published for them, the effort last sent
+stays, they are counted and warned about, and the adaptation does not integrate across them.
+The same holds for an inclination whose fields the law needs are not finite (beta is NaN when
+the DEA tilt is unknown). DEGRADED inclinations are acted on. In controller/state, error and
+filtered_error are NaN whenever the law was not evaluated.
+
+Parameters: the contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min,
+theta_hat_max, effort_limit, max_inclination) are always those of the active mode. Each mode
+also has a preset, `torque.<name>` and `acceleration.<name>` (the paper's gains with this
+project's bounds). At start-up a flat parameter that is not given takes the start-up mode's
+preset; a set that switches `mode` loads the new mode's preset into every flat parameter it does
+not give itself, so a lone `mode: acceleration` runs the paper's acceleration gains. A switch
+restarts the adaptation from theta_hat_initial and publishes effort 0 at once (the units
+change); a change of any other controller parameter rebuilds the controller (the adaptation
+restarts too); a change of a preset takes effect at the next switch to its mode. Lists have 3
+elements in torque mode and 4 in acceleration mode; a set that breaks this, or anything else the
+controller rejects, changes nothing and reports why.
+"""
+
+import functools
+import math
+
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
+from rclpy.parameter import Parameter as RosParameter
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.validate_topic_name import validate_topic_name
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from vdi_common.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
+from vdi_common.node_main import run_node
+from vdi_common.parameters import Parameter, ParameterTable
+from vdi_controller.adaptive import (ACCELERATION_TARGETS, make_controller, MODES,
+                                     STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD,
+                                     STATUS_STALE_INPUT)
+from vdi_estimator.estimate import Estimate, STATUS_DEGRADED, STATUS_OK
+from vdi_msgs.msg import ControllerState, EffortCommand, Inclination
+
+MODE_CODES = {'torque': EffortCommand.MODE_TORQUE,
+              'acceleration': EffortCommand.MODE_ACCELERATION}
+STATUS_NAMES = {STATUS_ACTIVE: 'ACTIVE', STATUS_HOLD: 'HOLD',
+                STATUS_STALE_INPUT: 'STALE_INPUT', STATUS_FALLEN: 'FALLEN'}
+USABLE_INPUT = (STATUS_OK, STATUS_DEGRADED)
+THETA_HAT_ORDER = {'torque': '[K_d, m r_C, I_O]',
+                   'acceleration': '[K_d/r_C, I_C/r_C, m, m r_C]'}
+
+# The paper's gains (vdi-model.md sections 5 and 6) with projection bounds around the default
+# plant's parameters and effort limits; config/vdi.yaml documents the same values.
+PRESETS = {
+    'torque': {
+        'alpha': 4.0, 'k': 2.0, 'gamma': [1000.0] * 3, 'theta_hat_initial': [0.0] * 3,
+        'theta_hat_min': [0.0] * 3, 'theta_hat_max': [100.0, 1000.0, 2000.0],
+        'effort_limit': 1000.0, 'max_inclination': 1.2,
+    },
+    'acceleration': {
+        'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4, 'theta_hat_initial': [0.0] * 4,
+        'theta_hat_min': [0.0] * 4, 'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0],
+        'effort_limit': 5000.0, 'max_inclination': 1.3,
+    },
+}
+DEFAULT_MODE = 'torque'
+
+# The parameters that differ per mode: (description, low, high).
+MODE_PARAMETERS = {
+    'alpha': ('gain of the filtered error r = de/dt + alpha e, > 0.5', 0.5, 1e4),
+    'k': ('feedback gain on the filtered error r, > 0.5', 0.5, 1e6),
+    'gamma': ('diagonal of the adaptation gain Gamma, in the order of theta_hat', 0.0, 1e9),
+    'theta_hat_initial': ('theta_hat at start, after a mode switch and on controller/reset',
+                          -1e9, 1e9),
+    'theta_hat_min': ('lower projection bound of each theta_hat element (-.inf: none)',
+                      None, None),
+    'theta_hat_max': ('upper projection bound of each theta_hat element (.inf: none)',
+                      None, None),
+    'effort_limit': ('limit of |effort|, > 0: N m in torque mode, N in acceleration mode',
+                     0.0, 1e7),
+    'max_inclination': ('rad, < pi/2: beyond this |theta| (torque mode) or |beta| '
+                        '(acceleration mode) the controller latches FALLEN', 0.0, math.pi / 2),
+}
+CONTROLLER_PARAMETERS = ('mode', 'acceleration_target', 'gravity', *MODE_PARAMETERS)
+
+
+def _preset_value(name, values):
+    """Return the start-up mode's preset of name (the start-up default of the flat name)."""
+    value = values[f"{values['mode']}.{name}"]
+    return list(value) if isinstance(value, list) else value
+
+
+def parameter_rows():
+    """Return the declared parameters, in declaration order."""
+    rows = [
+        Parameter('gravity', 9.81, 'g, m/s^2 (acceleration mode regressor)', low=0.1,
+                  high=100.0),
+        Parameter('mode', DEFAULT_MODE, 'effort commanded: torque at the base (N m) or '
+                  'horizontal force on the base (N); a switch loads the mode preset',
+                  choices=MODES),
+        Parameter('acceleration_target', 'dea', 'acceleration mode: lean the body onto the '
+                  'DEA (the paper) or bring it upright', choices=ACCELERATION_TARGETS),
+    ]
+    for mode, preset in PRESETS.items():
+        size = len(preset['gamma'])
+        for name, (description, low, high) in MODE_PARAMETERS.items():
+            rows.append(Parameter(
+                f'{mode}.{name}', preset[name],
+                f'{mode} mode preset of {name}, loaded by a switch to {mode}: {description}'
+                + (f'; theta_hat is {THETA_HAT_ORDER[mode]}' if 'theta_hat' in name else ''),
+                low=low, high=high, length=size if isinstance(preset[name], list) else None))
+    for name, (description, low, high) in MODE_PARAMETERS.items():
+        lengths = ' (3 elements in torque mode, 4 in acceleration mode)' \
+            if isinstance(PRESETS[DEFAULT_MODE][name], list) else ''
+        rows.append(Parameter(
+            name, PRESETS[DEFAULT_MODE][name], f'active mode: {description}{lengths}',
+            low=low, high=high, default_from=functools.partial(_preset_value, name)))
+    rows += [
+        Parameter('input_timeout', 0.1, 's of node time without a usable inclination before '
+                  'STALE_INPUT (effort 0)', low=0.001, high=60.0),
+        Parameter('enabled', True, 'act on inclinations; false: HOLD with effort 0'),
+        Parameter('forward_command_topic', '', 'also publish the effort there as '
+                  'std_msgs/Float64MultiArray (ros2_control effort controller); empty: off'),
+    ]
+    return rows
+
+
+def build_controller(values, preset=None):
+    """Return the pure controller of the active mode, or of a preset's mode with its values."""
+    mode = preset or values['mode']
+    prefix = f'{preset}.' if preset else ''
+    return make_controller(
+        mode, acceleration_target=values['acceleration_target'],
+        gravity=values['gravity'] if mode == 'acceleration' else None,
+        **{name: values[prefix + name] for name in MODE_PARAMETERS})
+
+
+def check_parameters(values):
+    """Return why the whole parameter set cannot run, or None."""
+    for preset in (None, *PRESETS):
+        try:
+            build_controller(values, preset)
+        except ValueError as error:
+            if preset:
+                return f"parameters '{preset}.*': {error}"
+            return (f"mode '{values['mode']}': {error} (the flat gains are the active mode's; "
+                    f"unset at start-up or on a switch they take the '{values['mode']}.*' "
+                    'preset)')
+    topic = values['forward_command_topic']
+    if topic:
+        try:
+            validate_topic_name(topic)
+        except InvalidTopicNameException as error:
+            return f"parameter 'forward_command_topic': {error}"
+    return None
+
+
+def estimate_from(msg):
+    """Return the Estimate of an Inclination message."""
+    return Estimate(msg.status, msg.status_message, msg.theta, msg.theta_dot, msg.theta_ddot,
+                    msg.g_tilde, msg.phi, msg.beta, msg.theta_variance,
+                    msg.theta_dot_variance, msg.g_tilde_variance)
+
+
+class ControllerNode(Node):
+    """Answer each usable inclination with an effort; hold effort 0 when that is not possible."""
+
+    def __init__(self, **kwargs):
+        """Declare the parameters and create the endpoints; kwargs go to rclpy's Node."""
+        super().__init__('vdi_controller', namespace='vdi', **kwargs)
+        self._table = ParameterTable(parameter_rows(), check_parameters)
+        self._table.declare(self)
+        self._applied = dict(self._table.values)
+        self._clock = self.get_clock()
+        self._controller = build_controller(self._table.values)
+        self._mode_code = MODE_CODES[self._table.values['mode']]
+        self._fallen = False
+        self._status = STATUS_HOLD
+        self._last_input_ns = None       # node time of the last usable inclination
+        self._input_lost = True          # none yet, or none for input_timeout
+        self._counts = dict.fromkeys(
+            ('received', 'acted_on', 'invalid', 'unusable', 'stale_events', 'saturated'), 0)
+        self._last_rejection = ''
+        self._report_received = 0
+        self._report_rejected = 0
+        self._report_ns = self._clock.now().nanoseconds
+
+        self._command = EffortCommand()
+        self._state = ControllerState()
+        self._forward = Float64MultiArray(data=[0.0])
+        self._effort_publisher = self.create_publisher(EffortCommand, 'effort', 10)
+        self._state_publisher = self.create_publisher(ControllerState, 'controller/state', 10)
+        self._forward_publisher = None
+        self._watchdog = None
+        self._configure_forward_publisher()
+        self._configure_watchdog()
+        self.create_subscription(Inclination, 'inclination', self._on_inclination,
+                                 qos_profile_sensor_data)
+        self.create_service(Trigger, 'controller/reset', self._on_reset)
+        self._diagnostics = DiagnosticsPublisher(self, self._report)
+        self.add_pre_set_parameters_callback(self._load_mode_presets)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        values = self._table.values
+        self.get_logger().info(
+            f"{values['mode']} mode (alpha {values['alpha']}, k {values['k']}, gamma "
+            f"{values['gamma']}, effort limit {values['effort_limit']}), "
+            f"{'enabled' if values['enabled'] else 'disabled'}; waiting for inclination")
+
+    # Inputs.
+
+    def _on_inclination(self, msg):
+        self._counts['received'] += 1
+        stamp = msg.header.stamp
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if msg.status not in USABLE_INPUT:
+            self._controller.update(t, None)    # no adaptation step across the gap
+            self._reject('invalid', f'INVALID inclination ignored: {msg.status_message}')
+            return
+        if self._fallen or not self._table.values['enabled']:
+            self._input_received()
+            self._publish(stamp, STATUS_FALLEN if self._fallen else STATUS_HOLD, 0.0)
+            return
+        output = self._controller.update(t, estimate_from(msg))
+        if output.status == STATUS_HOLD:
+            self._reject('unusable', f'inclination ignored: {output.message}')
+            return
+        self._input_received()
+        if output.status == STATUS_FALLEN:
+            self._fallen = True
+            self.get_logger().error(
+                f'FALLEN: inclination beyond max_inclination '
+                f"{self._table.values['max_inclination']} rad; effort 0 until controller/reset")
+        else:
+            self._counts['acted_on'] += 1
+            self._counts['saturated'] += output.saturated
+        self._publish(stamp, output.status, output.effort, output)
+
+    def _reject(self, kind, text):
+        self._counts[kind] += 1
+        self._last_rejection = text
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def _input_received(self):
+        self._last_input_ns = self._clock.now().nanoseconds
+        if self._input_lost:
+            self._input_lost = False
+            self.get_logger().info('inclination received')
+
+    def _check_input(self):
+        """Go to the idle state once no usable inclination came for input_timeout s."""
+        if self._input_lost:
+            return
+        now = self._clock.now()
+        if now.nanoseconds < self._last_input_ns:
+            # The clock jumped back (a simulation restarted): measure from now on.
+            self._last_input_ns = now.nanoseconds
+            return
+        if now.nanoseconds - self._last_input_ns <= self._table.values['input_timeout'] * 1e9:
+            return
+        self._input_lost = True
+        self._counts['stale_events'] += 1
+        self.get_logger().warning(
+            f"no usable inclination for {self._table.values['input_timeout']} s: effort 0")
+        self._restart(now)
+
+    def _on_reset(self, request, response):
+        was_fallen = self._fallen
+        self._fallen = False
+        self._controller.reset()
+        self._restart(self._clock.now())
+        response.success = True
+        response.message = ('adaptive estimates reset to theta_hat_initial '
+                            f'{list(self._controller.theta_hat)}'
+                            + ('; FALLEN cleared' if was_fallen else ''))
+        self.get_logger().info(response.message)
+        return response
+
+    # Outputs.
+
+    def _publish(self, stamp, status, effort, output=None):
+        """Publish effort, its forward copy and the state; output None: law not evaluated."""
+        self._status = status
+        command = self._command
+        command.header.stamp = stamp
+        command.mode = self._mode_code
+        command.effort = effort
+        self._effort_publisher.publish(command)
+        if self._forward_publisher is not None:
+            self._forward.data[0] = effort
+            self._forward_publisher.publish(self._forward)
+        state = self._state
+        state.header.stamp = stamp
+        state.status = status
+        state.mode = self._mode_code
+        state.effort = effort
+        if output is None:
+            state.error = state.filtered_error = math.nan
+            state.theta_hat = self._controller.theta_hat
+            state.effort_unsaturated = effort
+            state.saturated = False
+        else:
+            state.error = output.error
+            state.filtered_error = output.filtered_error
+            state.theta_hat = output.theta_hat
+            state.effort_unsaturated = output.effort_unsaturated
+            state.saturated = output.saturated
+        self._state_publisher.publish(state)
+
+    def _restart(self, now):
+        """Publish effort 0 at once with the status that holds until the next inclination."""
+        self._controller.update(0.0, None)    # the next update starts a new time reference
+        if self._fallen:
+            status = STATUS_FALLEN
+        elif self._table.values['enabled'] and self._input_lost and \
+                self._last_input_ns is not None:
+            status = STATUS_STALE_INPUT
+        else:
+            status = STATUS_HOLD
+        self._publish(now.to_msg(), status, 0.0)
+
+    def _report(self):
+        now_ns = self._clock.now().nanoseconds
+        received = self._counts['received']
+        rejected = self._counts['invalid'] + self._counts['unusable']
+        period = (now_ns - self._report_ns) * 1e-9
+        rate = (received - self._report_received) / period if period > 0.0 else 0.0
+        rejected_now = rejected - self._report_rejected
+        self._report_ns, self._report_received, self._report_rejected = \
+            now_ns, received, rejected
+        values = self._table.values
+        status = self._status
+        if status == STATUS_FALLEN:
+            level, message = ERROR, 'FALLEN: effort 0 until controller/reset'
+        elif status == STATUS_STALE_INPUT:
+            level, message = ERROR, f"no usable inclination for {values['input_timeout']} s"
+        elif status == STATUS_HOLD:
+            level, message = (OK, 'disabled') if not values['enabled'] else \
+                (WARN, 'waiting for inclination')
+        elif rejected_now:
+            level, message = WARN, f'active; {rejected_now} inclinations ignored'
+        else:
+            level, message = OK, 'active'
+        return level, message, {
+            'status': STATUS_NAMES[status], 'mode': values['mode'],
+            'enabled': values['enabled'], 'input rate (Hz)': f'{rate:.1f}',
+            **self._counts, 'last ignored inclination': self._last_rejection,
+            'effort': self._command.effort, 'theta_hat': list(self._controller.theta_hat),
+        }
+
+    # Parameters.
+
+    def _load_mode_presets(self, parameters):
+        """Add the new mode's preset for every flat parameter a mode switch does not give."""
+        given = {parameter.name: parameter for parameter in parameters}
+        mode = given['mode'].value if 'mode' in given else None
+        # Anything but a new, valid mode is left to the validation.
+        if not isinstance(mode, str) or mode not in PRESETS or \
+                mode == self._table.values['mode']:
+            return parameters
+        loaded = []
+        for name in MODE_PARAMETERS:
+            if name in given:
+                continue
+            preset = given.get(f'{mode}.{name}')
+            loaded.append(RosParameter(name, preset.type_, preset.value) if preset else
+                          RosParameter(name, value=self._table.values[f'{mode}.{name}']))
+        return list(parameters) + loaded
+
+    def _apply_parameters(self, parameters):
+        values = self._table.values
+        changed = {name for name, value in values.items() if value != self._applied[name]}
+        self._applied = dict(values)
+        if changed & set(CONTROLLER_PARAMETERS):
+            self._controller = build_controller(values)
+            self._mode_code = MODE_CODES[values['mode']]
+            cause = (f"switched to {values['mode']} mode" if 'mode' in changed else
+                     f"{', '.join(sorted(changed))} changed")
+            self.get_logger().info(
+                f'{cause}: adaptation restarts from theta_hat_initial '
+                f"{values['theta_hat_initial']}")
+        if 'input_timeout' in changed:
+            self._configure_watchdog()
+        if 'forward_command_topic' in changed:
+            self._configure_forward_publisher()
+        if changed & {'mode', 'enabled'}:
+            self._restart(self._clock.now())
+
+    def _configure_watchdog(self):
+        if self._watchdog is not None:
+            self.destroy_timer(self._watchdog)
+        self._watchdog = self.create_timer(self._table.values['input_timeout'] / 10.0,
+                                           self._check_input)
+
+    def _configure_forward_publisher(self):
+        if self._forward_publisher is not None:
+            self.destroy_publisher(self._forward_publisher)
+            self._forward_publisher = None
+        topic = self._table.values['forward_command_topic']
+        if topic:
+            self._forward_publisher = self.create_publisher(Float64MultiArray, topic, 10)
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = Node('vdi_controller', namespace='vdi')
-    node.get_logger().info('vdi_controller is a placeholder: it publishes nothing yet')
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the node until Ctrl-C or SIGTERM; exit code 2 on a bad parameter."""
+    return run_node(ControllerNode, args)
