@@ -29,11 +29,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'vdi.yaml'
-NODES = [('vdi_sim', 'sim_node'), ('vdi_estimator', 'estimator_node'),
-         ('vdi_controller', 'controller_node')]
+NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
+         ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
+         ('vdi_controller', 'controller_node', 'vdi_controller')]
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
@@ -79,11 +81,15 @@ def cpu_seconds(pid):
 
 def start_nodes(env, overrides, log_dir):
     processes = []
-    for package, executable in NODES:
+    for package, executable, name in NODES:
         path = pathlib.Path(get_package_prefix(package), 'lib', package, executable)
         args = [str(path), '--ros-args', '--params-file', str(CONFIG)]
-        for key, value in overrides.get(executable, {}).items():
-            args += ['-p', f'{key}:={value}']
+        if executable in overrides:
+            # A file after vdi.yaml, not -p: a node's entry in a file beats a -p override.
+            override = pathlib.Path(log_dir, f'{name}-overrides.yaml')
+            override.write_text(yaml.safe_dump(
+                {f'/**/{name}': {'ros__parameters': overrides[executable]}}))
+            args += ['--params-file', str(override)]
         log = open(pathlib.Path(log_dir, f'{executable}.log'), 'w')
         processes.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
                                           start_new_session=True))

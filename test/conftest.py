@@ -99,6 +99,7 @@ def processes(tmp_path, ros_env):
         process = Process(args, env or ros_env, tmp_path, name)
         started.append(process)
         return process
+    start.directory = tmp_path   # for files the processes read, such as parameter overrides
 
     yield start
     for process in started:

@@ -6,7 +6,9 @@ thread: it records topics, publishes, calls services and sets parameters (ros2cl
 installed here, so the tests do what `ros2 topic`, `ros2 service` and `ros2 param` would).
 """
 
+import os
 import pathlib
+import tempfile
 import threading
 import time
 
@@ -18,31 +20,28 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'vdi.yaml'
-EXECUTABLES = {
-    'sim': ('vdi_sim', 'sim_node'),
-    'estimator': ('vdi_estimator', 'estimator_node'),
-    'controller': ('vdi_controller', 'controller_node'),
+EXECUTABLES = {   # role: (package, executable, node name)
+    'sim': ('vdi_sim', 'sim_node', 'vdi_sim'),
+    'estimator': ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
+    'controller': ('vdi_controller', 'controller_node', 'vdi_controller'),
 }
 
 
-def ros_value(value):
-    """Return value as a `-p name:=value` argument text."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(ros_value(v) for v in value) + ']'
-    return str(value)
-
-
-def node_command(role, parameters=None, namespace='/vdi', wrapper=()):
-    """Return the command line of a vdi node with config/vdi.yaml and overrides."""
-    command = list(wrapper) + [str(executable_path(*EXECUTABLES[role])), '--ros-args',
-                               '--params-file', str(CONFIG), '-r', f'__ns:={namespace}']
-    for name, value in (parameters or {}).items():
-        command += ['-p', f'{name}:={ros_value(value)}']
+def node_command(role, parameters=None, namespace='/vdi', directory=None):
+    """Return the command line of a vdi node: config/vdi.yaml, then overrides in directory."""
+    package, executable, name = EXECUTABLES[role]
+    command = [str(executable_path(package, executable)), '--ros-args',
+               '--params-file', str(CONFIG), '-r', f'__ns:={namespace}']
+    if parameters:
+        # A file after vdi.yaml, not -p: rcl lets a node's entry in a file beat a -p override.
+        handle, path = tempfile.mkstemp(prefix=f'{name}-', suffix='.yaml', dir=directory)
+        with os.fdopen(handle, 'w') as overrides:
+            yaml.safe_dump({f'/**/{name}': {'ros__parameters': dict(parameters)}}, overrides)
+        command += ['--params-file', path]
     return command
 
 
@@ -50,7 +49,8 @@ def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'est
                                                                      'controller')):
     """Start nodes with per-role parameter overrides; return {role: Process}."""
     parameters = parameters or {}
-    return {role: processes(node_command(role, parameters.get(role), namespace),
+    return {role: processes(node_command(role, parameters.get(role), namespace,
+                                         processes.directory),
                             f'{role}{namespace.replace("/", "_")}') for role in roles}
 
 

@@ -49,8 +49,8 @@ def running_loop(processes, probe):
     return nodes, truth, state
 
 
-def restart(processes, role, parameters=None):
-    return processes(node_command(role, parameters), f'{role}-restarted')
+def restart(processes, role):
+    return processes(node_command(role), f'{role}-restarted')
 
 
 def kill(process: Process):

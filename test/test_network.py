@@ -50,8 +50,8 @@ def test_loop_across_three_hosts_unicast_only_and_under_loss(
     sniffer.wait_for_output('sniffing', timeout=10)
     for index, role in enumerate(ROLES):
         parameters = SIM if role == 'sim' else None
-        processes(network.command(index, node_command(role, parameters)), role,
-                  env=network.peers_env(index, ros_env))
+        command = node_command(role, parameters, directory=tmp_path)
+        processes(network.command(index, command), role, env=network.peers_env(index, ros_env))
     bag = tmp_path / 'truth_bag'
     recorder = processes(
         network.command(0, [str(executable_path('vdi_bringup', 'record')), '-o', str(bag),
