@@ -8,6 +8,8 @@
     sensor_baseline: 0.25      # d, m: front to rear accelerometer across the body
     gravity: 9.81              # m/s^2
 
+# vdi_sim: real_time_factor, lockstep, lockstep_timeout and effort_timeout can be set at run
+# time; the others are read-only.
 /**/vdi_sim:
   ros__parameters:
     rate_hz: 100.0             # sensor sample rate, Hz
@@ -42,20 +44,57 @@
     sync_tolerance: 0.0004     # s, front/rear/gyro stamps that belong to one sample
     gyro_timeout: 0.1          # s
     min_g_tilde: 2.0           # m/s^2, below: free fall, INVALID
-    calibration_duration: 2.0  # s
+    calibration_duration: 2.0  # s of samples averaged by the calibration services
+    max_future: 1.0            # s: a stamp further ahead of the node clock is rejected
+    gyro_bias: 0.0             # rad/s, written by estimator/calibrate_gyro
+    accel_bias_front: [0.0, 0.0, 0.0]   # m/s^2, written by estimator/calibrate_accelerometers
+    accel_bias_rear: [0.0, 0.0, 0.0]
+    accel_noise_variance: 1.23e-4   # (m/s^2)^2 when a message has no covariance (ADXL213, 100 Hz)
+    gyro_noise_variance: 3.43e-6    # (rad/s)^2 when a message has no covariance (ADXRS450, 100 Hz)
+    rest_gyro_tolerance: 0.005      # rad/s of gyro std above its noise allowed while calibrating
+    rest_accel_tolerance: 0.05      # m/s^2 of accelerometer std above its noise allowed
+    front_frame_id: vdi_front       # expected frame_id of imu/front
+    rear_frame_id: vdi_rear
+    gyro_frame_id: vdi_gyro
+    body_frame_id: vdi_body         # frame_id of the inclination
+    queue_depth: 1000               # input and output queue depth: 1 s at 1 kHz (read-only)
 
 /**/vdi_controller:
   ros__parameters:
-    mode: torque               # torque | acceleration
-    acceleration_target: dea   # dea | upright
-    alpha: 4.0
-    k: 2.0
+    # Also uses the shared 'gravity' (acceleration mode regressor).
+    mode: torque               # torque | acceleration; a switch loads that mode's preset below
+    acceleration_target: dea   # dea (lean onto the DEA, the paper) | upright
+    # The active mode's gains. Unset at start-up, or not given in the same set as a switch of
+    # 'mode', they take the mode's preset (torque.* / acceleration.*). Lists: 3 elements in
+    # torque mode, 4 in acceleration mode. Any change restarts the adaptation.
+    alpha: 4.0                 # r = de/dt + alpha e, > 0.5
+    k: 2.0                     # gain on r, > 0.5
     gamma: [1000.0, 1000.0, 1000.0]              # diagonal of Gamma, order of theta_hat
-    theta_hat_initial: [0.0, 0.0, 0.0]           # [K_d, m r_C, I_O]
-    theta_hat_min: [0.0, 0.0, 0.0]
+    theta_hat_initial: [0.0, 0.0, 0.0]           # torque: [K_d, m r_C, I_O]
+    theta_hat_min: [0.0, 0.0, 0.0]               # projection bounds (-.inf / .inf: none)
     theta_hat_max: [100.0, 1000.0, 2000.0]
     effort_limit: 1000.0       # N m (torque) or N (acceleration)
-    input_timeout: 0.1         # s without a valid inclination: STALE_INPUT, effort 0
-    max_inclination: 1.2       # rad; beyond: FALLEN until reset
-    enabled: true
-    forward_command_topic: ''  # e.g. /effort_controller/commands (ros2_control)
+    max_inclination: 1.2       # rad, < pi/2, on |theta| (torque), |beta| (accel.): FALLEN to reset
+    input_timeout: 0.1         # s of node time without a usable inclination: STALE_INPUT, effort 0
+    enabled: true              # false: HOLD, effort 0
+    forward_command_topic: ''  # e.g. /effort_controller/commands (ros2_control); empty: off
+    # Mode presets (additions to ros-api.md): the paper's gains, projection bounds around the
+    # default plant, effort limits. Changing one takes effect at the next switch to its mode.
+    torque:                    # vdi-model.md section 5; theta_hat = [K_d, m r_C, I_O]
+      alpha: 4.0
+      k: 2.0
+      gamma: [1000.0, 1000.0, 1000.0]
+      theta_hat_initial: [0.0, 0.0, 0.0]
+      theta_hat_min: [0.0, 0.0, 0.0]
+      theta_hat_max: [100.0, 1000.0, 2000.0]
+      effort_limit: 1000.0     # N m
+      max_inclination: 1.2     # rad, on theta
+    acceleration:              # section 6; theta_hat = [K_d/r_C, I_C/r_C, m, m r_C]
+      alpha: 1.0
+      k: 4.0
+      gamma: [25.0, 25.0, 25.0, 25.0]
+      theta_hat_initial: [0.0, 0.0, 0.0, 0.0]
+      theta_hat_min: [0.0, 0.0, 0.0, 0.0]
+      theta_hat_max: [50.0, 500.0, 1000.0, 1000.0]
+      effort_limit: 5000.0     # N
+      max_inclination: 1.3     # rad, on beta (the DEA target settles near 0.9)

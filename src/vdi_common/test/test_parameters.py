@@ -1,5 +1,6 @@
 """ParameterTable declares, rejects bad start-up values and bad run-time sets."""
 
+import pathlib
 import random
 
 import pytest
@@ -7,7 +8,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
-from vdi_common.parameters import Parameter, ParameterError, ParameterTable
+from vdi_common.parameters import Parameter, ParameterError, ParameterTable, SHARED_PARAMETERS
+import yaml
 
 ROWS = [
     Parameter('rate_hz', 100.0, 'sample rate, Hz', low=1.0, high=2000.0, read_only=True),
@@ -94,3 +96,10 @@ def test_default_from_earlier_rows_unless_given(context, overrides, gain):
     node = make_node(context, overrides)
     assert ParameterTable(FOLLOWING_ROWS).declare(node)['gain'] == gain
     assert node.get_parameter('gain').value == gain
+
+
+def test_shared_parameters_are_the_shared_section_of_config_yaml():
+    config = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'vdi.yaml'
+    shared = yaml.safe_load(config.read_text())['/**']['ros__parameters']
+    assert {row.name: row.default for row in SHARED_PARAMETERS} == shared
+    assert all(row.validate(row.default) is None for row in SHARED_PARAMETERS)

@@ -74,6 +74,17 @@ class Parameter:
         return None
 
 
+# What several nodes must agree on ('/**' in config/vdi.yaml): defined once, so that names,
+# defaults and ranges cannot drift apart between the sim and the estimator.
+SHARED_PARAMETERS = (
+    Parameter('sensor_distance', 2.0, 'l, m: base O to the sensor point P along the body',
+              low=1e-3, high=100.0),
+    Parameter('sensor_baseline', 0.25, 'd, m: front to rear accelerometer across the body',
+              low=1e-3, high=100.0),
+    Parameter('gravity', 9.81, 'g, m/s^2', low=0.1, high=100.0),
+)
+
+
 class ParameterTable:
     """The parameters of one node, declared and kept valid."""
 
