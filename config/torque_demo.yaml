@@ -1,0 +1,40 @@
+# Closed-loop demo, torque mode (the paper's section IV-A, Figs 4-5): sim + estimator +
+# controller in lockstep, faster than real time, on simulated time.
+#   ros2 run vdi_bringup bringup config/torque_demo.yaml
+# Format: vdi_bringup/system.py (README: "Bring-up and tools"). Parameters: config/vdi.yaml,
+# then config/paper_torque.yaml (Table I and the paper's gains); the mappings add only what
+# this demo needs: lockstep, as fast as possible, simulated time. More changes from the command
+# line, e.g. bringup config/torque_demo.yaml -p vdi_sim:initial_beta:=0.12
+system:
+  startup_timeout: 30.0
+nodes:
+  # Estimator and controller first, so that they are subscribed when the sim starts stepping.
+  - name: vdi_estimator
+    package: vdi_estimator
+    executable: estimator_node
+    namespace: /vdi
+    parameters:
+      - vdi.yaml
+      - paper_torque.yaml
+      - use_sim_time: true
+    required: true
+  - name: vdi_controller
+    package: vdi_controller
+    executable: controller_node
+    namespace: /vdi
+    parameters:
+      - vdi.yaml
+      - paper_torque.yaml
+      - use_sim_time: true
+    required: true
+  - name: vdi_sim
+    package: vdi_sim
+    executable: sim_node
+    namespace: /vdi
+    parameters:
+      - vdi.yaml
+      - paper_torque.yaml
+      - lockstep: true             # each sample waits for the effort that answers it
+        real_time_factor: 0.0      # as fast as the loop goes
+        publish_clock: true        # /clock for the others' use_sim_time
+    required: true
