@@ -94,3 +94,17 @@ def test_benchmark_burst_throughput(processes, tmp_path):
           f'received at {(count - 1) / span:.0f} msg/s, {count / elapsed:.0f} msg/s end to end '
           f'(with the match wait); recorded {len(thetas)}')
     assert thetas == [i / 1000.0 for i in range(count)]
+
+
+def test_typed_topic_is_subscribed_before_any_publisher(processes, tmp_path):
+    bag = tmp_path / 'bag'
+    recorder = processes([tool('record'), '-o', str(bag), '--type',
+                          'inclination=vdi_msgs/msg/Inclination'], 'record')
+    # No publisher exists yet: the subscription is made from the given type alone.
+    recorder.wait_for_output('subscribed to /vdi/inclination [vdi_msgs/msg/Inclination]',
+                             timeout=60)
+    talker = processes(helper_command('talker.py') + ['--count', '300', '--rate', '300'],
+                       'talker')
+    talker.wait_for_output('published 300', timeout=120)
+    assert recorder.signal(signal.SIGINT, timeout=30) == 0, recorder.output
+    assert recorded(bag, '/vdi/inclination')[1] == [i / 1000.0 for i in range(300)]

@@ -1,7 +1,8 @@
 """
 Record topics into a rosbag2 bag: MCAP storage, metadata version 9 (what Jazzy's `ros2 bag` reads).
 
-usage: record [-o DIR] (TOPIC ... | --all) [--duration S] [--queue N] [--ros-args ...]
+usage: record [-o DIR] (TOPIC ... | --all) [--type TOPIC=TYPE ...] [--duration S] [--queue N]
+              [--ros-args ...]
 
 Relative topic names are in the tool's namespace, /vdi (``inclination`` is /vdi/inclination;
 ``--ros-args -r __ns:=/robot1`` moves it). A topic is recorded from the moment it has a publisher:
@@ -9,8 +10,10 @@ the graph is checked every 0.5 s, so with --all topics that appear later are pic
 messages are stored as the CDR bytes that arrive (a raw subscription, nothing deserialized),
 stamped with the time of reception; custom types (vdi_msgs) are stored with their full definition.
 Lossless on this host: the subscription is reliable when all publishers are, with a queue of
---queue messages to ride out stalls. Ctrl-C, SIGTERM or --duration ends the recording, closes the
-bag and prints the message count per topic.
+--queue messages to ride out stalls. A topic given with --type is subscribed at once (reliable),
+before any publisher exists: for a publisher that starts at full speed, such as a lockstep sim,
+whose first messages would otherwise go by before the graph check sees the topic. Ctrl-C, SIGTERM
+or --duration ends the recording, closes the bag and prints the message count per topic.
 """
 
 import argparse
@@ -19,6 +22,7 @@ from pathlib import Path
 import sys
 import time
 
+from rclpy.qos import ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from vdi_bringup.bag import BagWriter, STORAGE, UnknownTypeError
@@ -48,6 +52,8 @@ class Recorder(ToolNode):
         self._started = time.monotonic()
         what = 'all topics' if self._wanted is None else ', '.join(self._wanted)
         print(f'record: recording {what} to {options.output} ({STORAGE})', flush=True)
+        for topic, msgtype in options.types:
+            self._subscribe(self.resolve_topic_name(topic), msgtype, [])
         self._timers_of_run = [self.create_timer(DISCOVERY_PERIOD, self._discover)]
         if options.duration is not None:
             self._timers_of_run.append(self.create_timer(options.duration, self.finish))
@@ -64,16 +70,21 @@ class Recorder(ToolNode):
             if len(types) != 1:
                 self._skip(topic, f'it has several types ({", ".join(types)})')
                 continue
-            try:
-                subscription_type = message_class(types[0])
-                self._bag.add_topic(topic, types[0], offered_qos(publishers))
-            except (ValueError, UnknownTypeError) as error:
-                self._skip(topic, str(error))
-                continue
-            self._recorded[topic] = self.create_subscription(
-                subscription_type, topic, partial(self._write, topic),
-                subscription_qos(publishers, self._queue), raw=True)
-            print(f'record: subscribed to {topic} [{types[0]}]', flush=True)
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic, msgtype, publishers):
+        try:
+            subscription_type = message_class(msgtype)
+            self._bag.add_topic(topic, msgtype, offered_qos(publishers))
+        except (ValueError, UnknownTypeError) as error:
+            self._skip(topic, str(error))
+            return
+        qos = subscription_qos(publishers, self._queue)
+        if not publishers:
+            qos.reliability = ReliabilityPolicy.RELIABLE
+        self._recorded[topic] = self.create_subscription(
+            subscription_type, topic, partial(self._write, topic), qos, raw=True)
+        print(f'record: subscribed to {topic} [{msgtype}]', flush=True)
 
     def _skip(self, topic, reason):
         self._skipped.add(topic)
@@ -107,6 +118,14 @@ class Recorder(ToolNode):
                 print(f'  {topic}: never published', flush=True)
 
 
+def topic_type(text):
+    """Return (topic, type) of 'TOPIC=TYPE'."""
+    topic, separator, msgtype = text.partition('=')
+    if not topic or not separator or msgtype.count('/') != 2:
+        raise argparse.ArgumentTypeError(f"'{text}' is not TOPIC=package/msg/Type")
+    return topic, msgtype
+
+
 def parse_arguments(argv):
     """Return the options of the command line (ROS arguments removed)."""
     parser = argparse.ArgumentParser(
@@ -116,6 +135,10 @@ def parse_arguments(argv):
     parser.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record')
     parser.add_argument('-a', '--all', action='store_true',
                         help='record every topic, also those that appear later')
+    parser.add_argument('--type', dest='types', action='append', default=[],
+                        type=topic_type, metavar='TOPIC=TYPE',
+                        help='subscribe to TOPIC (e.g. truth=vdi_msgs/msg/PendulumState) at '
+                        'once, reliable, before a publisher appears (repeatable)')
     parser.add_argument('-o', '--output', type=Path,
                         help='bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS)')
     parser.add_argument('-d', '--duration', type=float, metavar='S',
@@ -123,7 +146,7 @@ def parse_arguments(argv):
     parser.add_argument('--queue', type=int, default=DEFAULT_QUEUE, metavar='N',
                         help='subscription queue depth per topic (default %(default)s)')
     options = parser.parse_args(argv)
-    if bool(options.topics) == options.all:
+    if bool(options.topics or options.types) == options.all:
         parser.error('give the topics to record, or --all')
     if options.duration is not None and not options.duration > 0:
         parser.error('--duration must be > 0')
