@@ -8,8 +8,8 @@
     sensor_baseline: 0.25      # d, m: front to rear accelerometer across the body
     gravity: 9.81              # m/s^2
 
-# vdi_sim: real_time_factor, lockstep, lockstep_timeout and effort_timeout can be set at run
-# time; the others are read-only.
+# vdi_sim: real_time_factor, lockstep, lockstep_timeout, effort_timeout and paused can be set at
+# run time; the others are read-only.
 /**/vdi_sim:
   ros__parameters:
     rate_hz: 100.0             # sensor sample rate, Hz
@@ -33,6 +33,7 @@
     real_time_factor: 1.0      # 1 = wall clock, 0 = as fast as possible
     lockstep: false            # wait for the effort answering each sample
     lockstep_timeout: 1.0      # s of wall time
+    paused: false              # true: publish and step nothing (addition to ros-api.md)
     effort_timeout: 0.1        # s of sim time; an older effort drops to zero
     fall_angle: 1.5708         # rad
     publish_clock: false

@@ -25,8 +25,10 @@ Timing:
 - real_time_factor = 0 runs as fast as the executor allows.
 - lockstep: after publishing sample k the sim waits, up to lockstep_timeout of wall time, for the
   effort stamped t_k, then steps at once (or when the paced time has come). On a timeout it warns
-  and steps with the held effort. In lockstep, sample 0 waits until ``effort`` has a publisher,
-  so that a loop started at the same time does not lose its first samples to discovery.
+  and steps with the held effort. In lockstep, sample 0 waits until ``effort`` has a publisher
+  and every subscriber of the sample topics in the graph is matched (polled every
+  lockstep_timeout), so that a loop or a recorder started at the same time does not lose the
+  first samples to discovery.
 
 Effort: zero-order hold of the latest accepted command. Rejected (counted, logged, throttled):
 a mode other than the actuation, a non-finite effort, a stamp further than effort_timeout from
@@ -67,7 +69,7 @@ CATCH_UP_SAMPLES = 10
 MAX_LAG_S = 0.2
 THROTTLE_S = 2.0
 # Set at run time through the parameter callback; the rest is read-only.
-DYNAMIC = ('real_time_factor', 'lockstep', 'lockstep_timeout', 'effort_timeout')
+DYNAMIC = ('real_time_factor', 'lockstep', 'lockstep_timeout', 'effort_timeout', 'paused')
 
 # The plant and the sensors are built once: the shared geometry is read-only here.
 PARAMETERS = [replace(row, read_only=True) for row in SHARED_PARAMETERS] + [
@@ -108,6 +110,8 @@ PARAMETERS = [replace(row, read_only=True) for row in SHARED_PARAMETERS] + [
     Parameter('real_time_factor', 1.0, 'sim time per wall time; 0 = as fast as possible',
               low=0.0, high=1000.0),
     Parameter('lockstep', False, 'wait for the effort answering each sample'),
+    Parameter('paused', False, 'publish and step nothing until set false (e.g. until a '
+              'recorder is matched)'),
     Parameter('lockstep_timeout', 1.0, 's of wall time to wait for that effort', low=1e-3,
               high=3600.0),
     Parameter('effort_timeout', 0.1, 's of sim time after which a held effort drops to zero',
@@ -203,6 +207,7 @@ class SimNode(Node):
     def _init_state(self):
         self._k = -1                  # index of the latest published sample
         self._started = False
+        self._paused = False
         self._stamp_ns = None         # stamp of the latest published sample
         self._epoch_ns = 0
         self._run_start_ns = 0        # stamp of the first sample since start or reset
@@ -245,6 +250,8 @@ class SimNode(Node):
                                                 event_callbacks=quiet)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10, event_callbacks=quiet)
                            if self._publish_clock else None)
+        self._sample_publishers = (self._front_pub, self._rear_pub, self._gyro_pub,
+                                   self._truth_pub)
         self._effort_sub = self.create_subscription(
             EffortCommand, 'effort', self._on_effort, 10,
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_effort_matched))
@@ -262,6 +269,9 @@ class SimNode(Node):
     def _configure_timing(self):
         """Apply the run-time parameters; restart the pacing if real_time_factor changed."""
         values = self._table.values
+        if self._paused and not values['paused']:
+            self._due = time.monotonic()   # resume the paced schedule from now
+        self._paused = values['paused']
         self._lockstep = values['lockstep']
         self._lockstep_timeout = values['lockstep_timeout']
         self._effort_timeout_ns = round(values['effort_timeout'] * NANOSECONDS)
@@ -293,9 +303,9 @@ class SimNode(Node):
 
     def _try_advance(self):
         """Publish the next sample if nothing holds it back (lockstep, pacing, start gate)."""
-        if self._waiting:
+        if self._waiting or self._paused:
             return
-        if not self._started and self._lockstep and self._effort_sub.get_publisher_count() == 0:
+        if not self._started and self._lockstep and not self._ready_to_start():
             return
         if self._rtf == 0.0:
             self._advance()
@@ -317,6 +327,14 @@ class SimNode(Node):
                 throttle_duration_sec=THROTTLE_S)
             self._counts['overruns'] += 1
             self._due = now + self._period
+
+    def _ready_to_start(self):
+        """Return True once effort has a publisher and every known subscriber is matched."""
+        if self._effort_sub.get_publisher_count() == 0:
+            return False
+        # A subscriber in the graph whose match is still under way would miss the first samples.
+        return all(publisher.get_subscription_count() >= self.count_subscribers(
+            publisher.topic_name) for publisher in self._sample_publishers)
 
     def _on_tick(self):
         for _ in range(CATCH_UP_SAMPLES):
@@ -495,7 +513,7 @@ class SimNode(Node):
         if self._plant.fallen:
             level, message = ERROR, 'fallen: integration stopped, call sim/reset'
         elif not self._started:
-            level, message = WARN, 'lockstep: waiting for a publisher on effort'
+            level, message = WARN, 'lockstep: waiting for a publisher on effort and subscribers'
         elif problems:
             level, message = WARN, 'since the last report: ' + ', '.join(problems)
         values = {
