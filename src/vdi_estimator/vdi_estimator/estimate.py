@@ -198,5 +198,9 @@ class DeaTiltResolver:
         if abs(theta - phi - beta_hat) < abs(theta + phi - beta_hat):
             phi = -phi
         beta = theta + phi
-        self._beta_hat = beta_hat + gain * (beta - beta_hat)
+        # While |φ| is within noise of 0 either sign is as likely: following the chosen one would
+        # lock β̂ onto a branch and bias β by the noise of |φ|; following θ keeps the choice fair.
+        significant = g_tilde - self._gravity > self._noise_sigmas * math.sqrt(
+            max(g_tilde_variance, 0.0))
+        self._beta_hat = beta_hat + gain * ((beta if significant else theta) - beta_hat)
         return phi, beta
