@@ -1,0 +1,470 @@
+"""
+Fused VDI estimator (spec vdi-model.md section 3b): closed-form immunity, gyro quietness.
+
+State x = [θ, ω, ω̇, j, b_g, c, g̃]: inclination to the DEA, body rate, body angular acceleration,
+its jerk, gyro bias, c = φ̇ the rate of the DEA, and g̃. θ, ω, ω̇, j are a chain of integrators
+driven by white snap, θ̇ = ω − c. Measurements, from ζ1 = f_front − f_rear and
+ζ2 = (f_front + f_rear)/2 (bias-corrected):
+
+    ω_g = ω + b_g,   −ζ1z/d = ω̇,   −ζ2x = g̃ sin θ − l ω̇,   ζ2z = g̃ cos θ − l ω²
+
+Regimes. Two extended Kalman filters on this state run as an interacting multiple model (IMM):
+
+- steady DEA: c ≡ 0, so gyro integration pins θ and −ζ2x becomes a precise ω̇ sensor (long
+  averaging); b_g is learned here, from the drift of θ;
+- moving DEA: c is free (Ornstein-Uhlenbeck, `dea_rate_sd`, `dea_rate_time`), θ is measured
+  afresh each sample; b_g is a consider (Schmidt) state, so a moving DEA cannot leak into it.
+
+The model probabilities come from the likelihood of every innovation, with Markov switching
+rates `to_moving_rate` and `to_steady_rate`; the output is the probability-weighted mix and its
+covariance. A normalized test on the ζ2 innovation tells a single slow drift (the IMM's job)
+from a step of the base acceleration:
+
+- DEA jump: when the −ζ2x innovation exceeds `jump_nis` (in both models), θ and g̃ are measured
+  afresh (means from the readings, covariance inflated and decorrelated) and the rate states are
+  kept out of that update. While jumps follow each other (a DEA that moves within a few samples)
+  the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
+  −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
+
+Validity, statuses and messages are the closed form's: every sample also runs through a
+ClosedFormEstimator with the same parameters. An INVALID sample is returned as the closed form
+reports it, and the filter restarts from the closed form at the next valid one (the learned
+gyro bias is kept). It also restarts after a time stamp that did not increase or a gap above
+`max_gap`, on a non-finite covariance or a g̃ ≤ 0, and as soon as its θ is further from the
+closed form's than `divergence_sigmas` of the closed form's noise. While the gyro is stale
+(DEGRADED) ω is carried by the ω̇ measurements alone. centripetal_source only affects the closed
+form (the restart values and the divergence test); the filter takes ω² from its own state.
+
+Outputs: θ, θ̇ = ω − c (the rate of θ; equal to the bias-corrected gyro on a steady DEA),
+theta_ddot = ω̇, g̃, and their variances from the IMM covariance; φ, β from a DeaTiltResolver fed
+with the filtered θ, g̃ and ω. Accelerometer noise is taken as independent between axes and
+sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances and is ignored).
+"""
+
+from dataclasses import dataclass
+from dataclasses import fields
+import math
+
+import numpy as np
+
+from vdi_estimator.closed_form import ClosedFormEstimator
+from vdi_estimator.estimate import DeaTiltResolver
+from vdi_estimator.estimate import Estimate
+from vdi_estimator.estimate import geometry_lengths
+from vdi_estimator.estimate import split_accel_variance
+from vdi_estimator.estimate import STATUS_INVALID
+
+TH, OM, AL, JK, BG, CR, GT = range(7)
+_FIELDS = tuple(f.name for f in fields(Estimate))
+# Floor of every measurement variance, (m/s²)² or (rad/s)²: far below any real sensor's.
+_MIN_VARIANCE = 1e-12
+# States corrected at a jump (the others are consider states there).
+_KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1])
+# Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
+# wave steps between steady levels).
+_AFTER_JUMP = (0.99, 0.01)
+# Entries that _combine mixes: states θ, ω, ω̇, c, g̃, b_g; covariance θθ, ωω, cc, ωc, g̃g̃, bb.
+_MIX_STATES = np.array([TH, OM, AL, CR, GT, BG])
+_MIX_ROWS = np.array([TH, OM, CR, OM, GT, BG])
+_MIX_COLS = np.array([TH, OM, CR, CR, GT, BG])
+
+
+@dataclass(frozen=True)
+class FusedTuning:
+    """Noise model and regime thresholds of FusedEstimator (tuned on seeds 0-2, see bench)."""
+
+    snap_density: float = 300.0       # (rad/s^4)^2/Hz, white snap driving θ, ω, ω̇, j
+    jerk_sd: float = 100.0            # rad/s^3, initial jerk uncertainty
+    bias_sd: float = 0.01             # rad/s, initial gyro bias uncertainty
+    bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
+    dea_rate_sd: float = 0.1          # rad/s, stationary sd of φ̇ in the moving model
+    dea_rate_time: float = 1.0        # s, correlation time of φ̇ in the moving model
+    g_tilde_walk: float = 10.0        # (m/s^2)^2/s, g̃ random walk
+    to_moving_rate: float = 0.005     # 1/s, IMM switching rate steady -> moving
+    to_steady_rate: float = 0.05      # 1/s, IMM switching rate moving -> steady
+    probability_floor: float = 1e-6   # neither model is ever ruled out
+    jump_nis: float = 49.0            # normalized −ζ2x innovation that starts a jump (7 sigma)
+    jump_nis_continue: float = 2.0    # ... that continues one
+    jump_hold: float = 0.02           # s, jump regime kept after a run of jumps
+    jump_theta_sd: float = 0.1        # rad, θ prior at a jump
+    jump_g_tilde_sd: float = 1.0      # m/s^2, g̃ prior at a jump
+    jump_release: float = 1e6         # ω̇ variance added in a run of jumps, x var(−ζ1z/d)
+    jump_release_nis: float = 9.0     # ... or at a single jump whose −ζ1z/d innovation is larger
+    divergence_sigmas: float = 8.0    # |θ − θ_closed_form| in its sigma that means divergence
+    max_gap: float = 0.5              # s, longer gaps restart the filter
+
+
+def _measurements(baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
+    """
+    Return −ζ1z/d, −ζ2x, ζ2z and their variances (operators only: floats and arrays alike).
+
+    The variances are floored at _MIN_VARIANCE: noise-free readings must not make the filter
+    divide by zero.
+    """
+    omega_dot = (fzr - fzf) / baseline
+    sine = -0.5 * (fxf + fxr)
+    cosine = 0.5 * (fzf + fzr)
+    floor = _MIN_VARIANCE
+    return (omega_dot, sine, cosine, (vzf + vzr + floor) / (baseline * baseline),
+            0.25 * (vxf + vxr) + floor, 0.25 * (vzf + vzr) + floor)
+
+
+def _chain_noise(dt, density):
+    """Return the 4x4 process noise of θ, ω, ω̇, j driven by white snap of this density."""
+    q = np.empty((4, 4))
+    for i in range(4):
+        for k in range(4):
+            a, b = 3 - i, 3 - k
+            n = a + b + 1
+            q[i, k] = density * dt ** n / (n * math.factorial(a) * math.factorial(b))
+    return q
+
+
+class FusedEstimator:
+    """
+    Joint-filter inclination to the DEA; same interface as ClosedFormEstimator.
+
+    geometry, gravity, centripetal_source, min_g_tilde, gyro_bias, accel_bias: as for
+    ClosedFormEstimator (gyro_bias is the prior of the estimated bias). tuning: a FusedTuning.
+    See the module docstring for the model, the regimes and the validity handling.
+    """
+
+    def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
+                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, tuning=None):
+        self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
+                                           gyro_bias, accel_bias)
+        self._distance, self._baseline = geometry_lengths(geometry)
+        self._tuning = FusedTuning() if tuning is None else tuning
+        self._tilt = DeaTiltResolver(gravity)
+        self._noise_dt = self._transition_dt = math.nan
+        self.reset()
+
+    @property
+    def gyro_bias(self):
+        """Gyro bias prior b_g (rad/s), as set; the running estimate is gyro_bias_estimate."""
+        return self._closed.gyro_bias
+
+    @property
+    def gyro_bias_estimate(self):
+        """Gyro bias (rad/s) as currently estimated by the filter."""
+        return self._bias
+
+    @property
+    def accel_bias(self):
+        """Accelerometer biases (front [x, y, z], rear [x, y, z]) subtracted from the readings."""
+        return self._closed.accel_bias
+
+    @property
+    def steady_probability(self):
+        """Probability of the steady-DEA model after the last sample (NaN before the first)."""
+        return self._mu[0] if self._x is not None else math.nan
+
+    def set_gyro_bias(self, bias):
+        """Set the gyro bias b_g (rad/s) and restart the filter from it at the next sample."""
+        self._closed.set_gyro_bias(bias)
+        self._bias = self._closed.gyro_bias
+        self._bias_variance = self._tuning.bias_sd ** 2
+        self._x = None
+
+    def set_accel_bias(self, front_bias, rear_bias):
+        """Set the accelerometer biases [x, y, z] (m/s²); the filter restarts at the next one."""
+        self._closed.set_accel_bias(front_bias, rear_bias)
+        self._x = None
+
+    def reset(self):
+        """Forget the history, the learned gyro bias included (back to gyro_bias)."""
+        self._closed.reset()
+        self._tilt.reset()
+        self._bias = self._closed.gyro_bias
+        self._bias_variance = self._tuning.bias_sd ** 2
+        self._x = None
+        self._t = math.nan
+
+    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+        """
+        Return the Estimate of one synchronized sample taken at time t (s).
+
+        Arguments as for ClosedFormEstimator.update; never raises on the values of a reading.
+        """
+        closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
+                                     gyro_valid)
+        if closed.status == STATUS_INVALID:
+            self._x = None
+            return closed
+        (bxf, _, bzf), (bxr, _, bzr) = self._closed.accel_bias
+        vxf, _, vzf, vxr, _, vzr = split_accel_variance(accel_variance)
+        z = _measurements(self._baseline, float(front[0]) - bxf,
+                          float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
+                          vxf, vzf, vxr, vzr)
+        gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
+        return Estimate(closed.status, closed.message, *self._step(
+            float(t), gyro, *z, closed.theta, closed.theta_variance, closed.g_tilde,
+            closed.g_tilde_variance))
+
+    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+        """
+        Run update over N samples in time order; return a dict of arrays keyed like Estimate.
+
+        Arguments and result as for ClosedFormEstimator.batch; the results are identical to N
+        calls of update (the same operator-only arithmetic on arrays, then the same per-sample
+        filter step).
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        n = t.size
+        closed = self._closed.batch(t, front, rear, gyro_rate, accel_variance, gyro_variance,
+                                    gyro_valid)
+        front_bias, rear_bias = self._closed.accel_bias
+        front = np.asarray(front, dtype=float).reshape(n, 3) - front_bias
+        rear = np.asarray(rear, dtype=float).reshape(n, 3) - rear_bias
+        vxf, _, vzf, vxr, _, vzr = split_accel_variance(accel_variance, n)
+        with np.errstate(all='ignore'):
+            z = _measurements(self._baseline, front[:, 0], front[:, 2],
+                              rear[:, 0], rear[:, 2], vxf, vzf, vxr, vzr)
+        columns = [np.broadcast_to(np.asarray(a, dtype=float), (n,)).tolist() for a in (
+            t, gyro_rate if gyro_rate is not None else math.nan, gyro_variance
+            if gyro_variance is not None else math.nan, *z, closed['theta'],
+            closed['theta_variance'], closed['g_tilde'], closed['g_tilde_variance'])]
+        valid = np.broadcast_to(np.asarray(gyro_valid, dtype=bool), (n,)).tolist()
+        invalid = (closed['status'] == STATUS_INVALID).tolist()
+        out = {name: closed[name].copy() for name in _FIELDS}
+        for k, row in enumerate(zip(*columns)):
+            if invalid[k]:
+                self._x = None
+                continue
+            gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
+            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, *row[3:])):
+                out[name][k] = value
+        return out
+
+    def _step(self, t, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine,
+              cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
+        """Filter one valid sample; return the Estimate fields from theta on."""
+        tun = self._tuning
+        dt = t - self._t
+        self._t = t
+        if self._x is None or not 0.0 < dt <= tun.max_gap:
+            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
+                        cf_g_tilde, cf_g_tilde_variance)
+        else:
+            self._filter(dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine)
+            out = self._combine()
+            # The closed form is unbiased: a filter further from it than divergence_sigmas of
+            # its noise has diverged (or is non-finite, or has lost g̃ > 0).
+            off = out[0] - cf_theta
+            if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
+                    and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
+                self._bias, self._bias_variance = out[8:]
+                return self._output(t, out)
+            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
+                        cf_g_tilde, cf_g_tilde_variance)
+        return self._output(t, self._combine())
+
+    def _output(self, t, combined):
+        """Return the Estimate fields from theta on; φ, β from the tilt resolver."""
+        theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g, omega = combined[:8]
+        phi, beta = self._tilt.update(t, theta, g_tilde, var_g, omega)
+        return theta, rate, omega_dot, g_tilde, phi, beta, var_theta, var_rate, var_g
+
+    def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
+        """(Re)start both models from the closed form, keeping the learned gyro bias."""
+        tun = self._tuning
+        if gyro is not None:
+            omega, var_omega = gyro[0] - self._bias, gyro[1] + self._bias_variance
+        else:
+            omega, var_omega = 0.0, 1.0
+        x = np.array([theta, omega, omega_dot, 0.0, self._bias, 0.0, g_tilde])
+        p = np.diag([var_theta, var_omega, var_omega_dot, tun.jerk_sd ** 2, self._bias_variance,
+                     0.0, var_g])
+        if gyro is not None:
+            p[OM, BG] = p[BG, OM] = -self._bias_variance
+        # θ of the closed form contains l ω̇ from the same −ζ1z/d: correlated with ω̇ (var θ is
+        # at least that term's share, also for noise-free readings).
+        gain = math.cos(theta) / g_tilde * self._distance
+        p[TH, AL] = p[AL, TH] = gain * var_omega_dot
+        p[TH, TH] = max(var_theta, gain * gain * var_omega_dot)
+        self._x = np.array([x, x])
+        self._p = np.array([p, p])
+        rates = tun.to_moving_rate + tun.to_steady_rate
+        self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
+        self._jumps = 0
+        self._in_jump = False
+        self._jump_until = -math.inf
+
+    def _transition(self, dt):
+        """Return the stacked F, Q of [steady, moving] for this time step."""
+        tun = self._tuning
+        # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
+        if abs(dt - self._transition_dt) <= 1e-9 * dt:
+            return self._f, self._noise
+        self._transition_dt = dt
+        f = np.zeros((2, 7, 7))
+        f[:, range(7), range(7)] = 1.0
+        f[:, TH, OM] = f[:, OM, AL] = f[:, AL, JK] = dt
+        f[:, TH, AL] = f[:, OM, JK] = 0.5 * dt * dt
+        f[:, TH, JK] = dt ** 3 / 6.0
+        f[:, TH, CR] = -dt
+        decay = math.exp(-dt / tun.dea_rate_time)
+        f[0, CR, CR] = 0.0
+        f[1, CR, CR] = decay
+        self._f = f
+        if not abs(dt - self._noise_dt) <= 0.01 * dt:
+            q = np.zeros((2, 7, 7))
+            q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
+            q[:, BG, BG] = tun.bias_walk * dt
+            q[:, GT, GT] = tun.g_tilde_walk * dt
+            q_c = tun.dea_rate_sd ** 2 * (1.0 - decay * decay)
+            q[1, CR, CR] = q_c
+            q[1, TH, TH] += q_c * dt * dt / 3.0
+            q[1, TH, CR] = q[1, CR, TH] = -0.5 * q_c * dt
+            self._noise, self._noise_dt = q, dt
+        return f, self._noise
+
+    def _filter(self, dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine):
+        """One IMM cycle: mix, predict, update both models, detect jumps, reweight."""
+        tun = self._tuning
+        x, p = self._x, self._p
+        mu_steady, mu_moving = self._mu
+        to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
+        to_steady = 1.0 - math.exp(-tun.to_steady_rate * dt)
+        prior = ((1.0 - to_moving) * mu_steady + to_steady * mu_moving,
+                 to_moving * mu_steady + (1.0 - to_steady) * mu_moving)
+        # w[j, i]: weight of model i in the mixed start of model j
+        w = np.array([[(1.0 - to_moving) * mu_steady, to_steady * mu_moving],
+                      [to_moving * mu_steady, (1.0 - to_steady) * mu_moving]])
+        w /= w.sum(1)[:, None]
+        dx = x[0] - x[1]
+        p = (w @ p.reshape(2, 49) + np.outer(w[:, 0] * w[:, 1], np.outer(dx, dx))).reshape(2, 7, 7)
+        x = w @ x
+        f, q = self._transition(dt)
+        x = (f @ x[:, :, None])[:, :, 0]
+        p = f @ p @ f.transpose(0, 2, 1) + q
+        x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
+        ph, s, nu = self._sine_row(x_rates, p_rates, sine, var_sine)
+        outlier = min(nu[0] * nu[0] / s[0], nu[1] * nu[1] / s[1]) > (
+            tun.jump_nis_continue if self._in_jump else tun.jump_nis)
+        self._jumps = self._jumps + 1 if outlier else 0
+        if self._jumps >= 2:
+            self._jump_until = self._t + tun.jump_hold
+        jump = self._in_jump = outlier or self._t <= self._jump_until
+        if jump:
+            nu2 = (omega_dot - x[:, AL]) ** 2 / (p[:, AL, AL] + var_omega_dot)
+            if self._jumps != 1 or min(nu2.tolist()) > tun.jump_release_nis:
+                # A run of jumps, or ω̇ off its model too: the body moves with the DEA, release
+                # ω̇ and j from their model so that ω̇ follows −ζ1z/d.
+                p[:, AL, AL] += tun.jump_release * var_omega_dot
+                p[:, JK, JK] += tun.jump_release * var_omega_dot / (dt * dt)
+                x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
+            x, p = x_rates, p_rates
+            s_term = sine + self._distance * x[:, AL]
+            c_term = cosine + self._distance * x[:, OM] ** 2
+            x[:, TH] = np.arctan2(s_term, c_term)
+            x[:, GT] = np.hypot(s_term, c_term)
+            p[:, (TH, GT), :] = 0.0
+            p[:, :, (TH, GT)] = 0.0
+            p[:, TH, TH] = tun.jump_theta_sd ** 2
+            p[:, GT, GT] = tun.jump_g_tilde_sd ** 2
+            ph, s, nu = self._sine_row(x, p, sine, var_sine)
+        else:
+            x, p = x_rates, p_rates
+        misfit = _add(misfit, _correct(x, p, ph, s, nu, jump))
+        misfit = _add(misfit, _correct(x, p, *self._cosine_row(x, p, cosine, var_cosine), jump))
+        self._x = x
+        self._p = 0.5 * (p + p.transpose(0, 2, 1))
+        if jump:
+            self._mu = _AFTER_JUMP
+            return
+        # misfit = sum of nu^2 / s + log s = -2 log-likelihood of the sample
+        steady, moving = -0.5 * misfit[0], -0.5 * misfit[1]
+        top = max(steady, moving)
+        steady = max(prior[0] * math.exp(steady - top), tun.probability_floor)
+        moving = max(prior[1] * math.exp(moving - top), tun.probability_floor)
+        self._mu = (steady / (steady + moving), moving / (steady + moving))
+
+    def _combine(self):
+        """Return θ, θ̇, ω̇, g̃, their variances, ω, b_g and var b_g of the weighted mix."""
+        mu = self._mu
+        (t0, w0, a0, c0, g0, b0), (t1, w1, a1, c1, g1, b1) = self._x[:, _MIX_STATES].tolist()
+        (ptt0, pww0, pcc0, pwc0, pgg0, pbb0), (ptt1, pww1, pcc1, pwc1, pgg1, pbb1) = \
+            self._p[:, _MIX_ROWS, _MIX_COLS].tolist()
+        out = []
+        for mean0, mean1, var0, var1 in ((t0, t1, ptt0, ptt1), (w0 - c0, w1 - c1,
+                                         pww0 + pcc0 - 2.0 * pwc0, pww1 + pcc1 - 2.0 * pwc1),
+                                         (g0, g1, pgg0, pgg1), (b0, b1, pbb0, pbb1)):
+            # the mixture's variance: mean of the variances plus spread of the means
+            mean = mu[0] * mean0 + mu[1] * mean1
+            out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
+        theta, var_theta, rate, var_rate, g_tilde, var_g, bias, var_bias = out
+        return (theta, rate, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_rate, var_g,
+                mu[0] * w0 + mu[1] * w1, bias, var_bias)
+
+    def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
+        """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
+        x = x.copy()
+        p = p.copy()
+        misfit = (0.0, 0.0)
+        if gyro is not None:
+            rate, variance = gyro
+            ph = p[:, :, OM] + p[:, :, BG]
+            (s0, s1), (n0, n1) = ((ph[:, OM] + ph[:, BG] + variance).tolist(),
+                                  (rate - x[:, OM] - x[:, BG]).tolist())
+            misfit = _correct(x, p, ph, (s0, s1), (n0, n1), False)
+        ph = p[:, :, AL].copy()
+        s = (ph[:, AL] + var_omega_dot).tolist()
+        misfit = _add(misfit, _correct(x, p, ph, s, (omega_dot - x[:, AL]).tolist(), False))
+        return x, p, misfit
+
+    def _sine_row(self, x, p, sine, variance):
+        """Return P hᵀ, h P hᵀ + r and the innovation of −ζ2x = g̃ sin θ − l ω̇ (both models)."""
+        lever = self._distance
+        rows, nu = [], []
+        for theta, _, omega_dot, _, _, _, g_tilde in x.tolist():
+            sin_t = math.sin(theta)
+            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t))
+            nu.append(sine - g_tilde * sin_t + lever * omega_dot)
+        return _project(p, rows, variance) + (nu,)
+
+    def _cosine_row(self, x, p, cosine, variance):
+        """Return P hᵀ, h P hᵀ + r and the innovation of ζ2z = g̃ cos θ − l ω² (both models)."""
+        lever = self._distance
+        rows, nu = [], []
+        for theta, omega, _, _, _, _, g_tilde in x.tolist():
+            cos_t = math.cos(theta)
+            rows.append((-g_tilde * math.sin(theta), -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0,
+                         cos_t))
+            nu.append(cosine - g_tilde * cos_t + lever * omega * omega)
+        return _project(p, rows, variance) + (nu,)
+
+
+def _project(p, rows, variance):
+    """Return P hᵀ and h P hᵀ + variance (a list) for the measurement rows h of both models."""
+    h = np.array(rows)
+    ph = (p @ h[:, :, None])[:, :, 0]
+    return ph, ((ph * h).sum(1) + variance).tolist()
+
+
+def _add(a, b):
+    return a[0] + b[0], a[1] + b[1]
+
+
+def _correct(x, p, ph, s, nu, jump):
+    """
+    Apply one scalar measurement to both models in place; return their nu^2 / s + log s.
+
+    ph = P hᵀ (2, 7), s = h P hᵀ + r and nu the innovations (pairs of floats). Consider
+    (Schmidt) states keep their means while their covariance stays consistent:
+    P -= s k kᵀ - s k_c k_cᵀ with k_c the gain of the consider states. They are b_g in the moving
+    model, and every state but θ and g̃ at a jump.
+    """
+    (s0, s1), (n0, n1) = s, nu
+    k = ph / np.array(((s0,), (s1,)))
+    p -= k[:, :, None] * ph[:, None, :]
+    if jump:
+        x += k * _KEEP_JUMP * np.array(((n0,), (n1,)))
+        k_held = k * (1.0 - _KEEP_JUMP)
+        p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
+    else:
+        x += k * np.array(((n0,), (n1,)))
+        k_bias = float(k[1, BG])
+        x[1, BG] -= k_bias * n1
+        p[1, BG, BG] += s1 * k_bias * k_bias
+    return n0 * n0 / s0 + math.log(s0), n1 * n1 / s1 + math.log(s1)
