@@ -93,6 +93,11 @@ class Recorder(ToolNode):
     def _write(self, topic, data):
         self._bag.write(topic, self._clock.now().nanoseconds, data)
 
+    def matched(self):
+        """Return True when the subscription of every recorded topic has met a publisher."""
+        return bool(self._recorded) and all(
+            subscription.get_publisher_count() > 0 for subscription in self._recorded.values())
+
     def drain(self, executor):
         """Write what is still queued, until nothing arrives for DRAIN_IDLE s."""
         # Only subscriptions may run now: a callback that writes nothing means the queue is empty.

@@ -2,8 +2,9 @@
 The pure-harness twin of a ROS run: the same parameter files, the same scenario, no ROS.
 
 `node_parameters` reads ROS 2 parameter files the way rcl applies them to one node (later files
-and more specific keys win; nested mappings become dotted names), and `scenario_from_files` turns
-the sim's, estimator's and controller's parameters into a `vdi_controller.harness.Scenario`. The
+and more specific keys win; nested mappings become dotted names), and `scenario_from_system`
+turns the parameters a system file gives the sim, the estimator and the controller into a
+`vdi_controller.harness.Scenario`. The
 harness follows the same sampling convention and random stream as the lockstep ROS loop, so its
 trajectory is the reference the demo and the system tests compare the ROS loop with.
 """
@@ -52,11 +53,18 @@ def node_parameters(files, node, overrides=None):
     return values
 
 
-def scenario_from_files(files, duration, namespace='/vdi', sim_overrides=None):
-    """Return the harness scenario that the nodes would run with these parameter files."""
-    sim = node_parameters(files, f'{namespace}/vdi_sim', sim_overrides)
-    estimator = node_parameters(files, f'{namespace}/vdi_estimator')
-    controller = node_parameters(files, f'{namespace}/vdi_controller')
+def scenario_from_system(system, duration, sim='vdi_sim', estimator='vdi_estimator',
+                         controller='vdi_controller'):
+    """Return the harness scenario that the system's three nodes (named so) would run."""
+    def parameters(name):
+        spec = system.node(name)
+        fully_qualified = f"{spec.namespace or '/vdi'}/{name}".replace('//', '/')
+        return node_parameters(spec.parameter_files, fully_qualified, spec.parameter_overrides)
+    return scenario(parameters(sim), parameters(estimator), parameters(controller), duration)
+
+
+def scenario(sim, estimator, controller, duration):
+    """Return the harness scenario of the nodes' parameters (dicts, ROS names)."""
     mode = controller.get('mode', 'torque')
     if sim.get('actuation', 'torque') != mode:
         raise ValueError(f"the sim is actuated by {sim.get('actuation')!r} but the controller "
