@@ -173,18 +173,26 @@ def difference_rms(run, reference, regulated):
     return float(np.sqrt(np.mean(delta ** 2)))
 
 
-def format_row(label, ros, harness, difference):
+def end_state(run):
+    """Return the ROS run's θ and β means over its last second and its effort range (text)."""
+    truth, effort = run['truth'], run['effort']['effort']
+    last = truth['t'] >= truth['t'][-1] - 1.0
+    theta, beta = (math.degrees(float(np.mean(truth[name][last]))) for name in ('theta', 'beta'))
+    return f'{theta:6.2f} | {beta:6.2f} | {effort.min():7.1f} .. {effort.max():7.1f}'
+
+
+def format_row(label, ros, harness, difference, run):
     def summary(s):
         settle = f'{s.settle_time:5.2f}' if math.isfinite(s.settle_time) else '    -'
         rms = '    -' if math.isnan(s.steady_rms) else f'{math.degrees(s.steady_rms):5.3f}'
         return f'{settle} | {rms} | {s.peak_effort:7.1f} | {"yes" if s.fell else "no "}'
     return (f'| {label} | {summary(ros)} | {summary(harness)} | '
-            f'{math.degrees(difference):.4f} |')
+            f'{math.degrees(difference):.4f} | {end_state(run)} |')
 
 
 def parse_arguments(argv):
     parser = argparse.ArgumentParser(
-        prog='demo', description='Run the paper\'s closed-loop experiments through ROS '
+        prog='demo', description="Run the paper's closed-loop experiments through ROS "
         '(lockstep, faster than real time), record a bag per run, write figures and a table '
         'next to the pure harness and the paper.')
     parser.add_argument('mode', nargs='?', default='torque', choices=tuple(MODES))
@@ -223,16 +231,18 @@ def main(argv=None):
         harness = summarize('harness', reference.t, reference.truth[regulated],
                             reference.effort, reference.fell)
         rows.append(format_row(f'{angle:g}', ros, harness,
-                               difference_rms(run, reference, regulated)))
+                               difference_rms(run, reference, regulated), run))
     figures = write_figures(runs, output, options.mode)
     unit = runs[0].effort_unit
     table = '\n'.join([
         f'{options.mode} mode, {options.duration:g} s simulated per run, regulated angle: '
-        f'{regulated} (settle: into +-0.5 deg and stays; RMS after settling)',
+        f'{regulated} (settle: into +-0.5 deg and stays; RMS after settling; ROS end: means '
+        'over the last second)',
         '',
         f'| {angle_name} deg | ROS settle s | RMS deg | peak |effort| {unit} | fell | '
-        f'harness settle s | RMS deg | peak | fell | ROS - harness RMS deg |',
-        '|---|---|---|---|---|---|---|---|---|---|',
+        f'harness settle s | RMS deg | peak | fell | ROS - harness RMS deg | '
+        f'ROS end theta deg | beta deg | effort min .. max {unit} |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|',
         *rows, '', f'Paper: {paper}.'])
     (output / 'results.md').write_text(table + '\n')
     print('\n' + table)
