@@ -15,6 +15,7 @@ setup(
         ('share/' + package_name + '/config', glob('../../config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    tests_require=['pytest'],
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
