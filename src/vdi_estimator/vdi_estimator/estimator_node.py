@@ -295,7 +295,7 @@ class EstimatorNode(Node):
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             for source in SOURCES}
         services = ReentrantCallbackGroup()
-        self._services = [
+        self._calibration_services = [
             self.create_service(Trigger, 'estimator/calibrate_gyro',
                                 partial(self._calibrate, 'gyro'), callback_group=services),
             self.create_service(Trigger, 'estimator/calibrate_accelerometers',

@@ -1,0 +1,241 @@
+"""
+Bad input at the node level: each node, run as its own process, is fed malformed streams.
+
+Every case checks that the node keeps running, reports what the contract documents (a status and
+message on its output, or a rejection it counts), and recovers when good input returns. Inputs
+come from a probe node; the expected values are the kinematics of a body at rest.
+"""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from sensor_msgs.msg import Imu
+from suite import start_suite
+from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, PendulumState
+
+G = 9.81
+THETA = 0.05              # rad, the body at rest, leaning forward
+ACCEL_VARIANCE = 1.2e-4   # (m/s^2)^2, about the datasheet noise at 100 Hz
+GYRO_VARIANCE = 3.4e-6
+RATE_HZ = 100.0
+
+
+def imu(frame_id, stamp_ns, accel=None, rate=None):
+    """Return an Imu message as the contract describes it (unused parts marked -1)."""
+    message = Imu()
+    message.header.frame_id = frame_id
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    message.orientation_covariance[0] = -1.0
+    if accel is None:
+        message.linear_acceleration_covariance[0] = -1.0
+    else:
+        message.linear_acceleration.x, message.linear_acceleration.z = accel
+        message.linear_acceleration_covariance[0::4] = [ACCEL_VARIANCE] * 3
+    if rate is None:
+        message.angular_velocity_covariance[0] = -1.0
+    else:
+        message.angular_velocity.y = rate
+        message.angular_velocity_covariance[0::4] = [GYRO_VARIANCE] * 3
+    return message
+
+
+class SensorFeed:
+    """Publish sample sets of a body at rest at THETA, stamped with the wall clock."""
+
+    def __init__(self, probe):
+        self.publishers = {name: probe.publisher(f'/vdi/{name}', Imu)
+                           for name in ('imu/front', 'imu/rear', 'gyro')}
+
+    def sample(self, stamp_ns):
+        at_rest = (-G * math.sin(THETA), G * math.cos(THETA))
+        return {'imu/front': imu('vdi_front', stamp_ns, accel=at_rest),
+                'imu/rear': imu('vdi_rear', stamp_ns, accel=at_rest),
+                'gyro': imu('vdi_gyro', stamp_ns, rate=0.0)}
+
+    def send(self, seconds, change=None, skip=()):
+        """Send sets for a while; change(messages) may spoil each set; skip silences topics."""
+        for _ in range(int(seconds * RATE_HZ)):
+            messages = self.sample(time.time_ns())
+            if change:
+                change(messages)
+            for name, message in messages.items():
+                if name not in skip:
+                    self.publishers[name].publish(message)
+            time.sleep(1.0 / RATE_HZ)
+
+
+@pytest.fixture
+def estimator(processes, probe):
+    nodes = start_suite(processes, roles=('estimator',))
+    inclination = probe.record('/vdi/inclination', Inclination)
+    feed = SensorFeed(probe)
+    feed.send(1.0)
+    assert probe.wait_until(lambda: inclination and inclination[-1][1].status ==
+                            Inclination.STATUS_OK, timeout=20.0), nodes['estimator'].output
+    return nodes['estimator'], feed, inclination
+
+
+def spoil(name, field, value):
+    def change(messages):
+        message = messages[name]
+        if field == 'frame_id':
+            message.header.frame_id = value
+        elif field.startswith('cov'):
+            message.linear_acceleration_covariance[0] = value
+        elif field == 'rate':
+            message.angular_velocity.y = value
+        else:
+            setattr(message.linear_acceleration, field, value)
+    return change
+
+
+@pytest.mark.parametrize('change,status,words', [
+    (spoil('imu/front', 'x', math.nan), Inclination.STATUS_INVALID, 'non-finite accelerometer'),
+    (spoil('imu/rear', 'z', math.inf), Inclination.STATUS_INVALID, 'non-finite accelerometer'),
+    (spoil('imu/front', 'y', -math.inf), Inclination.STATUS_INVALID, 'non-finite accelerometer'),
+    (spoil('gyro', 'rate', math.nan), Inclination.STATUS_INVALID, 'non-finite gyro'),
+    (spoil('imu/front', 'cov', -1e-4), Inclination.STATUS_INVALID, 'invalid sensor variance'),
+    (spoil('imu/rear', 'y', 3.0), Inclination.STATUS_DEGRADED, 'out-of-plane'),
+], ids=['nan-front-x', 'inf-rear-z', 'inf-front-y', 'nan-gyro', 'negative-covariance',
+        'out-of-plane'])
+def test_estimator_reports_bad_readings_and_recovers(probe, estimator, change, status, words):
+    node, feed, inclination = estimator
+    since = len(inclination)
+    feed.send(0.5, change)
+    assert probe.wait_until(lambda: any(
+        m.status == status and words in m.status_message for _, m in inclination[since:]),
+        timeout=5.0), [m.status_message for _, m in inclination[since:]][-3:]
+    recovers(probe, node, feed, inclination)
+
+
+def recovers(probe, node, feed, inclination):
+    since = len(inclination)
+    feed.send(0.5)
+    assert probe.wait_until(lambda: len(inclination) > since and inclination[-1][1].status ==
+                            Inclination.STATUS_OK, timeout=5.0), node.output
+    assert abs(inclination[-1][1].theta - THETA) < math.radians(3.0)
+    assert node.popen.poll() is None, node.output
+
+
+def test_estimator_gyro_silent_is_degraded_then_recovers(probe, estimator):
+    node, feed, inclination = estimator
+    since = len(inclination)
+    feed.send(0.6, skip=('gyro',))
+    assert probe.wait_until(lambda: any(
+        m.status == Inclination.STATUS_DEGRADED and 'gyro stale' in m.status_message
+        for _, m in inclination[since:]), timeout=5.0)
+    recovers(probe, node, feed, inclination)
+
+
+@pytest.mark.parametrize('name,spoiler', [
+    ('frame_id', spoil('imu/front', 'frame_id', 'vdi_rear')),
+    ('rear_silent', None),
+    ('stamp_in_future', None),
+])
+def test_estimator_rejects_unusable_sets_without_output(probe, estimator, name, spoiler):
+    node, feed, inclination = estimator
+    if name == 'stamp_in_future':
+        def spoiler(messages):
+            for message in messages.values():
+                message.header.stamp.sec += 3600
+    feed.send(0.3, spoiler, skip=('imu/rear',) if name == 'rear_silent' else ())
+    time.sleep(0.3)
+    count = len(inclination)
+    feed.send(0.3, spoiler, skip=('imu/rear',) if name == 'rear_silent' else ())
+    time.sleep(0.3)
+    # No set is complete or acceptable: nothing comes out, and the node stays up.
+    assert len(inclination) == count, [m.status_message for _, m in inclination[count:]]
+    recovers(probe, node, feed, inclination)
+
+
+def test_estimator_drops_duplicate_and_old_stamps_and_survives_a_burst(probe, estimator):
+    node, feed, inclination = estimator
+    stamp = time.time_ns()
+    for messages in (feed.sample(stamp), feed.sample(stamp), feed.sample(stamp - 10**8)):
+        for topic, message in messages.items():
+            feed.publishers[topic].publish(message)
+    time.sleep(0.5)
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in inclination]
+    assert stamps.count(stamp) <= 1 and (stamp - 10**8) not in stamps
+    # 10^4 messages at once on one topic.
+    burst = feed.sample(time.time_ns())['imu/front']
+    for _ in range(10**4):
+        feed.publishers['imu/front'].publish(burst)
+    recovers(probe, node, feed, inclination)
+
+
+def inclination_message(stamp_ns, theta=0.02, status=Inclination.STATUS_OK):
+    message = Inclination(status=status, theta=theta, theta_dot=0.0, theta_ddot=0.0,
+                          g_tilde=G, phi=0.0, beta=theta)
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    message.header.frame_id = 'vdi_body'
+    return message
+
+
+def test_controller_acts_only_on_usable_inclinations(processes, probe):
+    nodes = start_suite(processes, roles=('controller',))
+    effort = probe.record('/vdi/effort', EffortCommand)
+    state = probe.record('/vdi/controller/state', ControllerState)
+    publisher = probe.publisher('/vdi/inclination', Inclination)
+
+    def send(count, **fields):
+        for _ in range(count):
+            publisher.publish(inclination_message(time.time_ns(), **fields))
+            time.sleep(1.0 / RATE_HZ)
+
+    send(50)
+    assert probe.wait_until(lambda: effort and effort[-1][1].effort != 0.0, timeout=20.0), \
+        nodes['controller'].output
+    for bad in ({'status': Inclination.STATUS_INVALID}, {'theta': math.nan},
+                {'theta': math.inf}):
+        answered = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in effort}
+        stamp = time.time_ns()
+        publisher.publish(inclination_message(stamp, **bad))
+        time.sleep(0.05)
+        # Never acted on: no effort answers it (the stale timer may still send zeros later).
+        assert stamp not in answered | {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                                        for _, m in effort}, bad
+    send(5, theta=2.0)                       # far beyond max_inclination: FALLEN
+    assert probe.wait_until(
+        lambda: state[-1][1].status == ControllerState.STATUS_FALLEN, timeout=5.0)
+    send(20)
+    assert state[-1][1].status == ControllerState.STATUS_FALLEN and effort[-1][1].effort == 0.0
+    assert nodes['controller'].popen.poll() is None
+
+
+def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe):
+    nodes = start_suite(processes, {'sim': {'initial_beta': 0.0}}, roles=('sim',))
+    truth = probe.record('/vdi/truth', PendulumState)
+    diagnostics = probe.record('/diagnostics', DiagnosticArray)
+    publisher = probe.publisher('/vdi/effort', EffortCommand)
+    assert probe.wait_until(lambda: len(truth) > 50, timeout=20.0), nodes['sim'].output
+
+    def command(effort, mode=EffortCommand.MODE_TORQUE, ahead_ns=0):
+        message = EffortCommand(mode=mode, effort=effort)
+        latest = truth[-1][1].header.stamp
+        stamp = latest.sec * 10**9 + latest.nanosec + ahead_ns
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp, 10**9)
+        return message
+
+    for bad in (command(math.nan), command(math.inf),
+                command(50.0, EffortCommand.MODE_ACCELERATION),
+                command(50.0, ahead_ns=3600 * 10**9)):
+        publisher.publish(bad)
+    for _ in range(10**4):
+        publisher.publish(command(-math.inf))
+    time.sleep(1.0)
+    assert all(m.effort == 0.0 for _, m in truth[-50:])
+    assert nodes['sim'].popen.poll() is None
+    count = len(truth)
+    assert probe.wait_until(lambda: len(truth) > count + 50, timeout=10.0)
+
+    def sim_rejections():
+        statuses = [s for _, m in diagnostics for s in m.status if s.name == '/vdi/vdi_sim']
+        return statuses and {v.key: v.value for v in statuses[-1].values}
+    assert probe.wait_until(lambda: sim_rejections() and int(sim_rejections().get(
+        'efforts_rejected_mode', 0)) >= 1, timeout=5.0), sim_rejections()
+    # A good command is applied again.
+    publisher.publish(command(30.0))
+    assert probe.wait_until(lambda: truth[-1][1].effort == 30.0, timeout=5.0)
