@@ -3,6 +3,7 @@
 import fcntl
 import os
 import pathlib
+import random
 import signal
 import subprocess
 import tempfile
@@ -13,13 +14,19 @@ import pytest
 DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir(), 'vdi-test-domains')
 # Fast DDS accepts domain ids up to 232; 0 and the low range are left to users.
 DOMAIN_RANGE = range(120, 233)
+# A killed node's endpoints stay in the graph for the DDS lease (about 20 s): a domain used
+# more recently is left alone, so that no test sees the ghosts of another's nodes.
+DOMAIN_REST = 30.0
 
 
 def allocate_domain():
-    """Return (domain_id, lock_file) for a domain no other test on this host holds."""
+    """Return (domain_id, lock_file) for a domain no test on this host holds or just used."""
     DOMAIN_LOCKS.mkdir(exist_ok=True)
-    for domain in DOMAIN_RANGE:
-        handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
+    for domain in random.sample(DOMAIN_RANGE, len(DOMAIN_RANGE)):
+        path = DOMAIN_LOCKS / f'{domain}.lock'
+        if path.exists() and time.time() - path.stat().st_mtime < DOMAIN_REST:
+            continue
+        handle = open(path, 'a')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -39,6 +46,7 @@ def ros_env():
     env.pop('ROS_STATIC_PEERS', None)
     env['PYTHONUNBUFFERED'] = '1'
     yield env
+    os.utime(lock.name)   # the rest period starts now
     lock.close()
 
 

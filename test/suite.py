@@ -24,6 +24,7 @@ import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'vdi.yaml'
+RESEND_PERIOD = 2.0   # s before a service request is sent again
 EXECUTABLES = {   # role: (package, executable, node name)
     'sim': ('vdi_sim', 'sim_node', 'vdi_sim'),
     'estimator': ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
@@ -64,6 +65,7 @@ class RosProbe:
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._lock = threading.Lock()
+        self._clients = {}
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -102,17 +104,22 @@ class RosProbe:
 
     def call(self, service, service_type, request, timeout=10.0):
         """Call a service; return the response, or fail with an AssertionError."""
-        client = self.node.create_client(service_type, service)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(service_type, service)
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            # A request sent before the server's side of a new match is complete is lost
+            # (a known race of ROS 2 services): ask again. The services here are idempotent.
             future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
+            resend_at = min(deadline, time.monotonic() + RESEND_PERIOD)
+            while not future.done() and time.monotonic() < resend_at:
                 time.sleep(0.01)
-            assert future.done(), f'{service} did not answer within {timeout} s'
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f'{service} did not answer within {timeout} s')
 
     def set_parameters(self, node_name, values, timeout=10.0):
         """Set parameters of a node (e.g. '/vdi/vdi_controller'); return the results."""

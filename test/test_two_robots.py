@@ -1,6 +1,7 @@
 """Two robots side by side under /robot1 and /robot2 on one domain do not cross-talk."""
 
 import math
+import time
 
 from suite import start_suite
 from vdi_msgs.msg import PendulumState
@@ -12,9 +13,17 @@ def test_two_namespaced_robots_balance_independently(processes, probe):
     truth = {}
     for namespace, beta in ROBOTS.items():
         start_suite(processes, {'sim': {'initial_beta': beta, 'real_time_factor': 1.0,
-                                        'lockstep': False}}, namespace=namespace)
+                                        'lockstep': False, 'paused': True}},
+                    namespace=namespace)
         truth[namespace] = probe.record(f'{namespace}/truth', PendulumState)
-    assert probe.wait_until(lambda: all(len(t) > 300 for t in truth.values()), timeout=60.0)
+    # Recorded from the first sample on: the sims start once the probe is matched.
+    for namespace in ROBOTS:
+        assert probe.wait_until(
+            lambda: probe.node.count_publishers(f'{namespace}/truth') == 1, timeout=30.0)
+        time.sleep(1.0)
+        (result,) = probe.set_parameters(f'{namespace}/vdi_sim', {'paused': False})
+        assert result.successful, result.reason
+    assert probe.wait_until(lambda: all(len(t) > 600 for t in truth.values()), timeout=60.0)
     for namespace, beta in ROBOTS.items():
         samples = [m for _, m in truth[namespace]]
         # Each plant started from its own state and was brought upright by its own loop.
