@@ -30,6 +30,10 @@ def test_recorder_under_1khz_load_loses_nothing(processes, tmp_path):
         steps = np.diff(values) / period_ns
         # Sample k is stamped start + k / rate: a lost message is a step of two periods.
         assert np.allclose(steps, 1.0, atol=1e-3), (topic, np.unique(np.round(steps)))
-    # Each sample set is complete in the bag: the four topics carry the same stamps.
-    common = set.intersection(*(set(v) for v in stamps.values()))
-    assert all(len(set(v) - common) <= 2 for v in stamps.values())
+    # Within the time all four were recorded (each is subscribed once the recorder sees it),
+    # every sample set is complete: the topics carry the same stamps.
+    start = max(min(v) for v in stamps.values())
+    end = min(max(v) for v in stamps.values())
+    windows = [{x for x in v if start <= x <= end} for v in stamps.values()]
+    assert len(windows[0]) > 0.5 * 8 * RATE_HZ
+    assert all(window == windows[0] for window in windows)
