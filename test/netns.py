@@ -64,7 +64,8 @@ class BridgedHosts:
     def _create(self, tag):
         for namespace in [self.hub] + self.hosts:
             _add_namespace(namespace, self._created)
-        _ip('link', 'add', 'br0', 'type', 'bridge', namespace=self.hub)
+        # No multicast snooping: its router discovery would be multicast of the bridge's own.
+        _ip('link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0', namespace=self.hub)
         # Promiscuous, so that the sniffer on br0 sees the frames bridged between hosts.
         _ip('link', 'set', 'br0', 'promisc', 'on', 'up', namespace=self.hub)
         for index, (host, address) in enumerate(zip(self.hosts, self.addresses)):

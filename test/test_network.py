@@ -4,12 +4,14 @@ The three nodes on three hosts (network namespaces), unicast discovery only, the
 Sim, estimator and controller each run in a namespace of their own, joined by a bridge, with
 `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` and `ROS_STATIC_PEERS` naming the other two hosts.
 A sniffer on the bridge checks that every packet is unicast between the hosts; the recorder on
-the sim's host records the truth, from which the balance is judged with and without loss.
+the sim's host records the truth, from which the balance is judged. The lossy variant needs the
+kernel's netem queueing discipline and is skipped, saying so, where the kernel has none.
 """
 
 import ipaddress
 import json
 import math
+import subprocess
 import time
 
 from conftest import executable_path
@@ -21,7 +23,7 @@ from suite import node_command
 
 ROLES = ['sim', 'estimator', 'controller']
 SIM = {'rate_hz': 100.0, 'real_time_factor': 1.0, 'lockstep': False, 'initial_beta': 0.05}
-CLEAN_SECONDS, LOSSY_SECONDS = 8.0, 12.0
+SETTLE_SECONDS, MEASURED_SECONDS = 6.0, 10.0
 
 
 @pytest.fixture
@@ -43,41 +45,60 @@ def read_truth(bag):
     return np.array(stamps), np.array(theta)
 
 
-def test_loop_across_three_hosts_unicast_only_and_under_loss(
-        network, processes, ros_env, tmp_path):
+def run_loop_across_hosts(network, processes, ros_env, tmp_path, loss_percent=0):
+    """Run the loop, loss from SETTLE_SECONDS on; return (theta RMS, max deg, bridge counts)."""
     capture = tmp_path / 'bridge.json'
     sniffer = processes(network.sniffer(capture), 'sniffer')
     sniffer.wait_for_output('sniffing', timeout=10)
     for index, role in enumerate(ROLES):
-        parameters = SIM if role == 'sim' else None
-        command = node_command(role, parameters, directory=tmp_path)
+        command = node_command(role, SIM if role == 'sim' else None, directory=tmp_path)
         processes(network.command(index, command), role, env=network.peers_env(index, ros_env))
     bag = tmp_path / 'truth_bag'
     recorder = processes(
         network.command(0, [str(executable_path('vdi_bringup', 'record')), '-o', str(bag),
-                            '/vdi/truth', '--duration', str(CLEAN_SECONDS + LOSSY_SECONDS + 4)]),
+                            '/vdi/truth', '--duration', str(SETTLE_SECONDS + MEASURED_SECONDS)]),
         'record', env=network.peers_env(0, ros_env))
-    time.sleep(4.0 + CLEAN_SECONDS)
-    network.set_loss(10)
-    time.sleep(LOSSY_SECONDS)
-    assert recorder.popen.wait(30) == 0, recorder.output
+    time.sleep(SETTLE_SECONDS)
+    if loss_percent:
+        network.set_loss(loss_percent)
+    assert recorder.popen.wait(MEASURED_SECONDS + 30) == 0, recorder.output
     assert sniffer.interrupt() == 0, sniffer.output
 
     stamps, theta = read_truth(bag)
-    assert len(stamps) > 0.8 * 100 * (CLEAN_SECONDS + LOSSY_SECONDS), recorder.output
-    lossy = stamps > stamps[-1] - LOSSY_SECONDS + 2.0
-    clean = (stamps > stamps[0] + 3.0) & (stamps < stamps[-1] - LOSSY_SECONDS)
-    rms = {name: math.degrees(float(np.sqrt(np.mean(theta[mask] ** 2))))
-           for name, mask in (('clean', clean), ('10% loss', lossy))}
-    print(f'theta RMS across three hosts: {rms}')
-    assert rms['clean'] < 0.5 and rms['10% loss'] < 0.5, rms
-    assert np.max(np.abs(theta[lossy])) < math.radians(2.0)
+    assert len(stamps) > 0.8 * 100 * MEASURED_SECONDS, recorder.output
+    measured = theta[stamps > stamps[-1] - MEASURED_SECONDS + 2.0]
+    rms = math.degrees(float(np.sqrt(np.mean(measured ** 2))))
+    return rms, math.degrees(float(np.max(np.abs(measured)))), json.loads(capture.read_text())
 
-    seen = json.loads(capture.read_text())['ipv4']
-    peers = set(network.addresses)
+
+def assert_unicast_between_hosts(network, counted):
+    seen = counted['ipv4']
     assert seen, 'the sniffer saw nothing: the check is blind'
     for key, count in seen.items():
         destination, protocol = key.split()
         assert not ipaddress.ip_address(destination).is_multicast, (key, count)
         # ICMP here is 'port unreachable' from a peer, still unicast between the hosts.
-        assert destination in peers and protocol in ('udp', 'icmp'), (key, count)
+        assert destination in network.addresses and protocol in ('udp', 'icmp'), (key, count)
+
+
+def test_loop_across_three_hosts_is_unicast_only_and_balances(
+        network, processes, ros_env, tmp_path):
+    rms, peak, counted = run_loop_across_hosts(network, processes, ros_env, tmp_path)
+    print(f'theta across three hosts: RMS {rms:.3f} deg, max {peak:.3f} deg')
+    assert rms < 0.5 and peak < 2.0
+    assert_unicast_between_hosts(network, counted)
+
+
+def test_loop_across_three_hosts_balances_under_10_percent_loss(
+        network, processes, ros_env, tmp_path):
+    # Checked in a namespace of the network, never on the host's own loopback.
+    checked = subprocess.run(network.command(0, ['tc', 'qdisc', 'add', 'dev', 'eth0', 'root',
+                                                 'netem', 'loss', '0%']),
+                             capture_output=True, text=True)
+    if checked.returncode != 0:
+        pytest.skip(f'no netem in this kernel: {checked.stderr.strip()}')
+    rms, peak, counted = run_loop_across_hosts(network, processes, ros_env, tmp_path,
+                                               loss_percent=10)
+    print(f'theta across three hosts, 10% loss: RMS {rms:.3f} deg, max {peak:.3f} deg')
+    assert rms < 0.5 and peak < 2.0
+    assert_unicast_between_hosts(network, counted)
