@@ -79,18 +79,18 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
-def start_nodes(env, overrides, log_dir):
+def start_nodes(env, overrides, log_dir, run):
     processes = []
     for package, executable, name in NODES:
         path = pathlib.Path(get_package_prefix(package), 'lib', package, executable)
         args = [str(path), '--ros-args', '--params-file', str(CONFIG)]
         if executable in overrides:
             # A file after vdi.yaml, not -p: a node's entry in a file beats a -p override.
-            override = pathlib.Path(log_dir, f'{name}-overrides.yaml')
+            override = pathlib.Path(log_dir, f'{run}-{name}-overrides.yaml')
             override.write_text(yaml.safe_dump(
                 {f'/**/{name}': {'ros__parameters': overrides[executable]}}))
             args += ['--params-file', str(override)]
-        log = open(pathlib.Path(log_dir, f'{executable}.log'), 'w')
+        log = open(pathlib.Path(log_dir, f'{run}-{executable}.log'), 'w')
         processes.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
                                           start_new_session=True))
     return processes
@@ -128,7 +128,7 @@ def run_rate(rate_hz, duration, warmup, env, log_dir):
     monitor = Monitor(context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(monitor)
-    processes = start_nodes(env, overrides, log_dir)
+    processes = start_nodes(env, overrides, log_dir, f'{rate_hz:g}hz')
     try:
         spin_for(executor, warmup)
         cpu_start = [cpu_seconds(p.pid) for p in processes]
@@ -173,7 +173,7 @@ def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
     monitor = Monitor(context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(monitor)
-    processes = start_nodes(env, overrides, log_dir)
+    processes = start_nodes(env, overrides, log_dir, 'lockstep')
     try:
         monitor.recording = True
         deadline = time.monotonic() + 30.0

@@ -48,7 +48,7 @@ def node_command(role, parameters=None, namespace='/vdi', directory=None):
 
 def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'estimator',
                                                                      'controller')):
-    """Start nodes with per-role parameter overrides; return {role: Process}."""
+    """Start nodes with per-role parameter overrides; return {role: ChildProcess}."""
     parameters = parameters or {}
     return {role: processes(node_command(role, parameters.get(role), namespace,
                                          processes.directory),

@@ -210,7 +210,9 @@ def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe):
     truth = probe.record('/vdi/truth', PendulumState)
     diagnostics = probe.record('/diagnostics', DiagnosticArray)
     publisher = probe.publisher('/vdi/effort', EffortCommand)
-    assert probe.wait_until(lambda: len(truth) > 50, timeout=20.0), nodes['sim'].output
+    # Messages sent before the sim's subscription is matched would be lost, not rejected.
+    assert probe.wait_until(lambda: len(truth) > 50 and publisher.get_subscription_count() > 0,
+                            timeout=20.0), nodes['sim'].output
 
     def command(effort, mode=EffortCommand.MODE_TORQUE, ahead_ns=0):
         message = EffortCommand(mode=mode, effort=effort)

@@ -12,7 +12,6 @@ import math
 import signal
 import time
 
-from conftest import Process
 import pytest
 from std_srvs.srv import Trigger
 from suite import node_command, start_suite
@@ -78,7 +77,7 @@ def restart(processes, role):
     return processes(node_command(role), f'{role}-restarted')
 
 
-def kill(process: Process):
+def kill(process):
     """Kill the process; return the wall time of the kill."""
     process.popen.send_signal(signal.SIGKILL)
     killed_at = time.time()

@@ -1,34 +1,24 @@
 """echo: every field of an Inclination as YAML, --csv and --field, clear failures."""
 
-import os
-import signal
 import subprocess
 
-from conftest import allocate_domain, helper_command, tool
+from conftest import helper_command, tool
 import pytest
+from vdi_common.testing import ChildProcess, private_domain, ros_environment
 from vdi_msgs.msg import Inclination
 
 TIMEOUT = 60
 
 
 @pytest.fixture(scope='module')
-def talker_env():
+def talker_env(tmp_path_factory):
     """Return the environment of a domain where a talker publishes /vdi/inclination at 20 Hz."""
-    domain, lock = allocate_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.pop('ROS_STATIC_PEERS', None)
-    talker = subprocess.Popen(helper_command('talker.py') + ['--rate', '20'], env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL, start_new_session=True)
-    yield env
-    talker.send_signal(signal.SIGINT)
-    try:
-        talker.wait(10)
-    except subprocess.TimeoutExpired:
-        os.killpg(talker.pid, signal.SIGKILL)
-        talker.wait(5)
-    lock.close()
+    with private_domain() as domain:
+        env = ros_environment(domain)
+        talker = ChildProcess(helper_command('talker.py') + ['--rate', '20'], env,
+                              tmp_path_factory.mktemp('echo') / 'talker.log')
+        yield env
+        talker.kill()
 
 
 def echo(env, *args):

@@ -1,39 +1,19 @@
 """Fixtures of the vdi_sim node tests: a private ROS domain and namespace, processes by PID."""
 
-import fcntl
-import os
-import pathlib
-import random
-import signal
-import subprocess
-import tempfile
 import uuid
 
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-
-# The system tests (test/conftest.py) lock domains in the same directory.
-DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir(), 'vdi-test-domains')
-DOMAINS = range(150, 231)
+from vdi_common.testing import ChildProcess, private_domain, ros_environment
 
 
 @pytest.fixture
 def domain_id():
-    """Return a random ROS domain id in 150-230 that no other locking test holds."""
-    DOMAIN_LOCKS.mkdir(exist_ok=True)
-    for domain in random.sample(DOMAINS, len(DOMAINS)):
-        handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
+    """Return a ROS domain id that no other test on this host holds or just used."""
+    with private_domain() as domain:
         yield domain
-        handle.close()
-        return
-    pytest.fail('no free ROS domain id in 150-230')
 
 
 @pytest.fixture
@@ -65,53 +45,16 @@ def executor(context):
 @pytest.fixture
 def ros_env(domain_id):
     """Return the environment for a child process: the private domain, DDS on localhost."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.pop('ROS_STATIC_PEERS', None)
-    return env
-
-
-class Process:
-    """A child process in a session of its own, output in a file, stopped by its PID."""
-
-    def __init__(self, args, env, log_path):
-        self.log_path = log_path
-        self._log = open(log_path, 'w')
-        self.popen = subprocess.Popen(args, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
-
-    @property
-    def output(self):
-        self._log.flush()
-        return self.log_path.read_text()
-
-    def wait(self, timeout):
-        """Return the exit code, or None if the process still runs after timeout s."""
-        try:
-            return self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def interrupt(self, timeout):
-        """Send SIGINT; return the exit code, or None if it did not exit within timeout s."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-        return self.wait(timeout)
-
-    def kill(self):
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGKILL)
-            self.popen.wait(10)
-        self._log.close()
+    return ros_environment(domain_id)
 
 
 @pytest.fixture
 def start_process(tmp_path, ros_env):
-    """Return start(args, name) -> Process; every process started is killed at teardown."""
+    """Return start(args, name) -> ChildProcess; every process started is killed at teardown."""
     started = []
 
     def start(args, name):
-        process = Process(args, ros_env, tmp_path / f'{name}.log')
+        process = ChildProcess(args, ros_env, tmp_path / f'{name}.log')
         started.append(process)
         return process
 
