@@ -221,10 +221,21 @@ def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe):
         message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp, 10**9)
         return message
 
+    def sim_counts():
+        statuses = [s for _, m in diagnostics for s in m.status if s.name == '/vdi/vdi_sim']
+        return {v.key: int(v.value) for v in statuses[-1].values
+                if v.key.startswith('efforts_')} if statuses else {}
+
     for bad in (command(math.nan), command(math.inf),
                 command(50.0, EffortCommand.MODE_ACCELERATION),
                 command(50.0, ahead_ns=3600 * 10**9)):
         publisher.publish(bad)
+        time.sleep(0.05)   # one at a time: the sim's queue is 10 deep
+    expected = {'efforts_rejected_non_finite': 2, 'efforts_rejected_mode': 1,
+                'efforts_rejected_stamp': 1}
+    assert probe.wait_until(lambda: all(sim_counts().get(key, 0) >= count
+                                        for key, count in expected.items()), timeout=5.0), \
+        sim_counts()
     for _ in range(10**4):
         publisher.publish(command(-math.inf))
     time.sleep(1.0)
@@ -232,12 +243,6 @@ def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe):
     assert nodes['sim'].popen.poll() is None
     count = len(truth)
     assert probe.wait_until(lambda: len(truth) > count + 50, timeout=10.0)
-
-    def sim_rejections():
-        statuses = [s for _, m in diagnostics for s in m.status if s.name == '/vdi/vdi_sim']
-        return statuses and {v.key: v.value for v in statuses[-1].values}
-    assert probe.wait_until(lambda: sim_rejections() and int(sim_rejections().get(
-        'efforts_rejected_mode', 0)) >= 1, timeout=5.0), sim_rejections()
     # A good command is applied again.
     publisher.publish(command(30.0))
     assert probe.wait_until(lambda: truth[-1][1].effort == 30.0, timeout=5.0)
