@@ -36,10 +36,11 @@ controller rejects, changes nothing and reports why.
 import functools
 import math
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -52,6 +53,8 @@ from vdi_controller.adaptive import (ACCELERATION_TARGETS, make_controller, MODE
 from vdi_estimator.estimate import Estimate, STATUS_DEGRADED, STATUS_OK
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination
 
+INPUT_QOS = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
+                       durability=qos_profile_sensor_data.durability)
 MODE_CODES = {'torque': EffortCommand.MODE_TORQUE,
               'acceleration': EffortCommand.MODE_ACCELERATION}
 STATUS_NAMES = {STATUS_ACTIVE: 'ACTIVE', STATUS_HOLD: 'HOLD',
@@ -199,14 +202,20 @@ class ControllerNode(Node):
         self._command = EffortCommand()
         self._state = ControllerState()
         self._forward = Float64MultiArray(data=[0.0])
-        self._effort_publisher = self.create_publisher(EffortCommand, 'effort', 10)
-        self._state_publisher = self.create_publisher(ControllerState, 'controller/state', 10)
+        # No QoS event handlers on the per-sample endpoints: each costs an executor pass.
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._effort_publisher = self.create_publisher(EffortCommand, 'effort', 10,
+                                                       event_callbacks=quiet)
+        self._state_publisher = self.create_publisher(ControllerState, 'controller/state', 10,
+                                                      event_callbacks=quiet)
         self._forward_publisher = None
         self._watchdog = None
         self._configure_forward_publisher()
         self._configure_watchdog()
-        self.create_subscription(Inclination, 'inclination', self._on_inclination,
-                                 qos_profile_sensor_data)
+        # Sensor-data QoS, but 1 s deep at 1 kHz: the default depth of 5 drops under a stall.
+        self.create_subscription(
+            Inclination, 'inclination', self._on_inclination, INPUT_QOS,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self.create_service(Trigger, 'controller/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._report)
         self.add_pre_set_parameters_callback(self._load_mode_presets)
