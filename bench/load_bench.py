@@ -194,8 +194,8 @@ def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip(),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--rates', type=float, nargs='+', default=[100.0, 500.0, 1000.0],
-                        help='sample rates in Hz (default: 100 500 1000)')
+    parser.add_argument('--rates', type=float, nargs='*', default=[100.0, 500.0, 1000.0],
+                        help='sample rates in Hz (default: 100 500 1000; none: skip)')
     parser.add_argument('--duration', type=float, default=60.0,
                         help='measured seconds per rate (default: 60)')
     parser.add_argument('--warmup', type=float, default=3.0, help='seconds before measuring')
