@@ -63,12 +63,12 @@ def running_loop(processes, probe):
 
 def reset_loop(probe, truth):
     """Put the plant back near upright, then restart the adaptation, as after a fall."""
-    asked_at = time.time()
+    before = len(truth)
     response = probe.call('/vdi/sim/reset', ResetSim, ResetSim.Request(beta=0.05, omega=0.0))
     assert response.success, response.message
     # The controller is reset once its input shows the new state, or it would fall again.
     assert probe.wait_until(lambda: any(
-        not m.fallen and abs(m.beta) < 0.1 for m in since(truth, asked_at)), timeout=5.0)
+        not m.fallen and abs(m.beta) < 0.1 for _, m in truth[before:]), timeout=5.0)
     time.sleep(0.1)
     assert probe.call('/vdi/controller/reset', Trigger, Trigger.Request()).success
 
@@ -127,11 +127,12 @@ def test_controller_killed_sim_holds_zero_effort_then_resumes(processes, probe, 
 
 def test_sim_reset_mid_run_restarts_plant_and_loop_rebalances(probe, running_loop):
     _, truth, _ = running_loop
-    asked_at = time.time()
+    # By arrival, not by stamp: paced stamps may lag the wall clock on a loaded machine.
+    before = len(truth)
     response = probe.call('/vdi/sim/reset', ResetSim, ResetSim.Request(beta=0.12, omega=0.0))
     assert response.success, response.message
     assert probe.wait_until(
-        lambda: any(abs(m.beta - 0.12) < 0.01 for m in since(truth, asked_at)), timeout=5.0)
+        lambda: any(abs(m.beta - 0.12) < 0.01 for _, m in truth[before:]), timeout=5.0)
     stamps = [stamp(m) for _, m in truth]
     assert all(b > a for a, b in zip(stamps, stamps[1:])), 'time went backwards on reset'
     assert wait_balanced(probe, truth, 2.0, timeout=20.0)
