@@ -32,13 +32,15 @@ import numbers
 ACTUATIONS = ('torque', 'acceleration')
 
 
-def _require_finite(name, value):
+def require_finite(name, value):
+    """Raise ValueError naming the quantity unless value is finite."""
     if not math.isfinite(value):
         raise ValueError(f'{name} must be finite, got {value!r}')
 
 
-def _require_positive(name, value):
-    _require_finite(name, value)
+def require_positive(name, value):
+    """Raise ValueError naming the quantity unless value is finite and > 0."""
+    require_finite(name, value)
     if value <= 0.0:
         raise ValueError(f'{name} must be > 0, got {value!r}')
 
@@ -66,13 +68,13 @@ class PlantParams:
     fall_angle: float = math.pi / 2
 
     def __post_init__(self):
-        _require_positive('mass', self.mass)
-        _require_positive('com_distance', self.com_distance)
-        _require_positive('inertia_com', self.inertia_com)
-        _require_finite('damping', self.damping)
+        require_positive('mass', self.mass)
+        require_positive('com_distance', self.com_distance)
+        require_positive('inertia_com', self.inertia_com)
+        require_finite('damping', self.damping)
         if self.damping < 0.0:
             raise ValueError(f'damping must be >= 0, got {self.damping!r}')
-        _require_positive('gravity', self.gravity)
+        require_positive('gravity', self.gravity)
         # math.inf is allowed: a plant that never falls (tests of the hanging pendulum).
         if not self.fall_angle > 0.0:
             raise ValueError(f'fall_angle must be > 0, got {self.fall_angle!r}')
@@ -143,8 +145,8 @@ class Plant:
 
         Raise ValueError if beta or omega is non-finite or |beta| >= fall_angle.
         """
-        _require_finite('beta', beta)
-        _require_finite('omega', omega)
+        require_finite('beta', beta)
+        require_finite('omega', omega)
         if abs(beta) >= self._fall_angle:
             raise ValueError(f'|beta| = {abs(beta)!r} is at or beyond fall_angle = '
                              f'{self._fall_angle!r}: the body would start on the ground')
@@ -241,7 +243,7 @@ class Plant:
 
         Raise ValueError if the effort is non-finite.
         """
-        _require_finite('effort', effort)
+        require_finite('effort', effort)
         if self._fallen:
             omega_dot, a_h, a_z = 0.0, 0.0, 0.0
         else:
@@ -264,8 +266,8 @@ class Plant:
         substeps < 1, or if the step would make the state non-finite (the state is then left
         unchanged).
         """
-        _require_finite('effort', effort)
-        _require_positive('dt', dt)
+        require_finite('effort', effort)
+        require_positive('dt', dt)
         if (isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral)
                 or substeps < 1):
             raise ValueError(f'substeps must be an integer >= 1, got {substeps!r}')

@@ -8,18 +8,9 @@ where math beats numpy by an order of magnitude.
 
 import math
 
+from vdi_sim.plant import require_finite, require_positive
+
 PROFILE_KINDS = ('none', 'step', 'square', 'sine')
-
-
-def _require_finite(name, value):
-    if not math.isfinite(value):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-
-
-def _require_period(name, value):
-    _require_finite(name, value)
-    if value <= 0.0:
-        raise ValueError(f'{name} must be > 0, got {value!r}')
 
 
 class Profile:
@@ -42,10 +33,10 @@ class Profile:
         """Validate and store the parameters; raise ValueError naming a bad one."""
         if kind not in PROFILE_KINDS:
             raise ValueError(f'kind must be one of {PROFILE_KINDS}, got {kind!r}')
-        _require_finite('amplitude', amplitude)
-        _require_period('period', period)
-        _require_finite('heave_amplitude', heave_amplitude)
-        _require_period('heave_period', heave_period)
+        require_finite('amplitude', amplitude)
+        require_positive('period', period)
+        require_finite('heave_amplitude', heave_amplitude)
+        require_positive('heave_period', heave_period)
         self.kind = kind
         self.amplitude = float(amplitude)
         self.period = float(period)
