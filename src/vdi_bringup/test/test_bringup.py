@@ -112,6 +112,8 @@ def test_respawn_with_delay_up_to_the_maximum(processes, tmp_path):
         talker('talker_b', 'b', respawn=True, respawn_delay=0.5, respawn_max=1)])
     bringup.wait_for_output('all 2 nodes up', timeout=UP_TIMEOUT)
     first = pids(bringup, processes)['talker_b'][0]
+    # Its first log line must be out before SIGKILL, which loses what is still buffered.
+    bringup.wait_for_output('[vdi.talker_b]: publishing on /vdi/b', timeout=30)
     os.kill(first, signal.SIGKILL)
     bringup.wait_for_output('respawning talker_b in 0.5 s (restart 1 of 1)', timeout=30)
     bringup.wait_for_output('all 2 nodes up', timeout=UP_TIMEOUT, count=2)
