@@ -45,6 +45,7 @@ from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from vdi_common.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
+from vdi_common.log_throttle import LogThrottle
 from vdi_common.node_main import run_node
 from vdi_common.parameters import Parameter, ParameterTable
 from vdi_controller.adaptive import (ACCELERATION_TARGETS, make_controller, MODES,
@@ -60,6 +61,7 @@ MODE_CODES = {'torque': EffortCommand.MODE_TORQUE,
 STATUS_NAMES = {STATUS_ACTIVE: 'ACTIVE', STATUS_HOLD: 'HOLD',
                 STATUS_STALE_INPUT: 'STALE_INPUT', STATUS_FALLEN: 'FALLEN'}
 USABLE_INPUT = (STATUS_OK, STATUS_DEGRADED)
+LOG_PERIOD = 2.0   # s between two logs of the same kind
 THETA_HAT_ORDER = {'torque': '[K_d, m r_C, I_O]',
                    'acceleration': '[K_d/r_C, I_C/r_C, m, m r_C]'}
 
@@ -192,6 +194,7 @@ class ControllerNode(Node):
         self._status = STATUS_HOLD
         self._last_input_ns = None       # node time of the last usable inclination
         self._input_lost = True          # none yet, or none for input_timeout
+        self._throttle = LogThrottle(LOG_PERIOD)
         self._counts = dict.fromkeys(
             ('received', 'acted_on', 'invalid', 'unusable', 'stale_events', 'saturated'), 0)
         self._last_rejection = ''
@@ -258,7 +261,8 @@ class ControllerNode(Node):
     def _reject(self, kind, text):
         self._counts[kind] += 1
         self._last_rejection = text
-        self.get_logger().warning(text, throttle_duration_sec=2.0)
+        if self._throttle.due(kind):
+            self.get_logger().warning(text + self._throttle.suffix)
 
     def _input_received(self):
         self._last_input_ns = self._clock.now().nanoseconds

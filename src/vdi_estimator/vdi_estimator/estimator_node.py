@@ -67,6 +67,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 from vdi_common.diagnostics import DiagnosticsPublisher
+from vdi_common.log_throttle import LogThrottle
 from vdi_common.node_main import run_node
 from vdi_common.parameters import Parameter, ParameterTable
 from vdi_estimator import ESTIMATOR_MODES, make_estimator
@@ -88,7 +89,6 @@ _CDR_HEADER = struct.Struct('<iII')   # stamp sec, nanosec, frame_id length with
 _CDR_VALUES = struct.Struct('<37d')
 SILENT_AFTER = 1.0        # s of wall time without a message: the input is silent
 LOG_PERIOD = 5.0          # s between two logs of the same kind
-THROTTLED = f' (logged at most every {LOG_PERIOD:g} s)'
 REST_NOISE_SIGMAS = 3.0   # at rest a channel's std stays within this many reported sigmas
 MIN_CALIBRATION_SAMPLES = 10
 
@@ -272,7 +272,7 @@ class EstimatorNode(Node):
         self._published = 0
         self._last_status = None
         self._last_message = ''
-        self._logged = {}   # key -> time of the last throttled log
+        self._throttle = LogThrottle(LOG_PERIOD)
         self._clock_ns = 0
         self._ages_ns = []   # node clock at publish minus sample stamp, this period
         self._calibration = None
@@ -409,21 +409,15 @@ class EstimatorNode(Node):
 
     def _reject(self, source, reason, detail):
         self._rejected[source, reason] += 1
-        if self._due((source, reason)):
-            self.get_logger().warning(f'{TOPICS[source]}: rejected, {detail}{THROTTLED}')
+        if self._throttle.due((source, reason)):
+            self.get_logger().warning(
+                f'{TOPICS[source]}: rejected, {detail}{self._throttle.suffix}')
 
     def _flag(self, source, reason, detail):
         self._flagged[source, reason] += 1
-        if self._due((source, reason)):
-            self.get_logger().warning(f'{TOPICS[source]}: {detail}, the set is INVALID{THROTTLED}')
-
-    def _due(self, key):
-        """Return whether a log of this kind is due (at most one per LOG_PERIOD for each key)."""
-        now = time.monotonic()
-        if now - self._logged.get(key, -math.inf) < LOG_PERIOD:
-            return False
-        self._logged[key] = now
-        return True
+        if self._throttle.due((source, reason)):
+            self.get_logger().warning(
+                f'{TOPICS[source]}: {detail}, the set is INVALID{self._throttle.suffix}')
 
     def _push(self, source, stamp, data):
         t = stamp[0] + stamp[1] * 1e-9
@@ -494,11 +488,12 @@ class EstimatorNode(Node):
         text = STATUS_NAMES[estimate.status]
         if estimate.message:
             text += f': {estimate.message}'
-        if self._due(('status', estimate.status, estimate.message)):
+        if self._throttle.due(('status', estimate.status, estimate.message)):
+            text += self._throttle.suffix
             if estimate.status == STATUS_OK:
-                self.get_logger().info(f'status {text}{THROTTLED}')
+                self.get_logger().info(f'status {text}')
             else:
-                self.get_logger().warning(f'status {text}{THROTTLED}')
+                self.get_logger().warning(f'status {text}')
         self._last_status, self._last_message = estimate.status, estimate.message
 
     # Calibration ----------------------------------------------------------------------------

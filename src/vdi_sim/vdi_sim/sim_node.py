@@ -53,6 +53,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu
 from vdi_common.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
+from vdi_common.log_throttle import LogThrottle
 from vdi_common.node_main import run_node
 from vdi_common.parameters import Parameter, ParameterError, ParameterTable, SHARED_PARAMETERS
 from vdi_msgs.msg import EffortCommand, PendulumState
@@ -67,7 +68,7 @@ CATCH_UP_SAMPLES = 10
 # ...and further behind than this (s, or CATCH_UP_SAMPLES periods if longer), the schedule
 # restarts from now.
 MAX_LAG_S = 0.2
-THROTTLE_S = 2.0
+LOG_PERIOD = 2.0   # s between two logs of the same kind
 # Set at run time through the parameter callback; the rest is read-only.
 DYNAMIC = ('real_time_factor', 'lockstep', 'lockstep_timeout', 'effort_timeout', 'paused')
 
@@ -221,6 +222,7 @@ class SimNode(Node):
         self._rtf = None
         self._fall_logged = False
         self._counts = dict.fromkeys(COUNTERS, 0)
+        self._throttle = LogThrottle(LOG_PERIOD)
         self._reported = (dict(self._counts), 0, time.monotonic())
 
     def _init_messages(self):
@@ -321,10 +323,11 @@ class SimNode(Node):
         self._advance()
         self._due += self._period
         if now - self._due > self._max_lag:
-            self.get_logger().warning(
-                f'{now - self._due:.3f} s behind the paced schedule: restarting it from now '
-                '(rate_hz * real_time_factor too high for this machine?)',
-                throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('overrun'):
+                self.get_logger().warning(
+                    f'{now - self._due:.3f} s behind the paced schedule: restarting it from '
+                    'now (rate_hz * real_time_factor too high for this machine?)'
+                    f'{self._throttle.suffix}')
             self._counts['overruns'] += 1
             self._due = now + self._period
 
@@ -351,10 +354,11 @@ class SimNode(Node):
         if waited < 0.999 * self._lockstep_timeout:
             return
         self._counts['lockstep_timeouts'] += 1
-        self.get_logger().warning(
-            f'lockstep: no effort answered the sample stamped {self._stamp_ns * 1e-9:.6f} s '
-            f'within lockstep_timeout {self._lockstep_timeout:g} s; stepping with the held '
-            f'effort {self._effort:g}', throttle_duration_sec=THROTTLE_S)
+        if self._throttle.due('lockstep_timeout'):
+            self.get_logger().warning(
+                f'lockstep: no effort answered the sample stamped {self._stamp_ns * 1e-9:.6f} s '
+                f'within lockstep_timeout {self._lockstep_timeout:g} s; stepping with the held '
+                f'effort {self._effort:g}{self._throttle.suffix}')
         self._waiting = False
         self._try_advance()
 
@@ -378,8 +382,9 @@ class SimNode(Node):
             self._plant.step(effort, self._dt, self._substeps)
         except ValueError as error:
             self._counts['integration_errors'] += 1
-            self.get_logger().error(f'{error}; stepping with effort 0 instead',
-                                    throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('integration'):
+                self.get_logger().error(
+                    f'{error}; stepping with effort 0 instead{self._throttle.suffix}')
             effort = self._effort = 0.0
             self._effort_stamp_ns = None
             self._plant.step(effort, self._dt, self._substeps)
@@ -396,10 +401,12 @@ class SimNode(Node):
         if (self._effort_stamp_ns is not None
                 and self._stamp_ns - self._effort_stamp_ns > self._effort_timeout_ns):
             self._counts['effort_timeouts'] += 1
-            self.get_logger().warning(
-                f'no effort command for {(self._stamp_ns - self._effort_stamp_ns) * 1e-9:.3f} s '
-                f'of sim time (effort_timeout {self._effort_timeout_ns * 1e-9:g} s): effort '
-                'set to 0', throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('effort_timeout'):
+                age = (self._stamp_ns - self._effort_stamp_ns) * 1e-9
+                self.get_logger().warning(
+                    f'no effort command for {age:.3f} s of sim time (effort_timeout '
+                    f'{self._effort_timeout_ns * 1e-9:g} s): effort set to 0'
+                    f'{self._throttle.suffix}')
             self._effort = 0.0
             self._effort_stamp_ns = None
         return self._effort
@@ -445,14 +452,16 @@ class SimNode(Node):
         self._counts['efforts_received'] += 1
         if msg.mode != self._mode:
             self._counts['efforts_rejected_mode'] += 1
-            self.get_logger().error(
-                f'effort rejected: mode {msg.mode}, but the plant is actuated in '
-                f'{self._actuation} mode ({self._mode})', throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('effort_mode'):
+                self.get_logger().error(
+                    f'effort rejected: mode {msg.mode}, but the plant is actuated in '
+                    f'{self._actuation} mode ({self._mode}){self._throttle.suffix}')
             return
         if not math.isfinite(msg.effort):
             self._counts['efforts_rejected_non_finite'] += 1
-            self.get_logger().error(f'effort rejected: {msg.effort} is not finite',
-                                    throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('effort_non_finite'):
+                self.get_logger().error(
+                    f'effort rejected: {msg.effort} is not finite{self._throttle.suffix}')
             return
         if self._stamp_ns is None:
             return  # no sample yet: nothing to answer
@@ -460,12 +469,12 @@ class SimNode(Node):
         age_ns = self._stamp_ns - stamp_ns
         if abs(age_ns) > self._effort_timeout_ns:
             self._counts['efforts_rejected_stamp'] += 1
-            self.get_logger().warning(
-                f'effort rejected: stamped {stamp_ns * 1e-9:.6f} s, {-age_ns * 1e-9:+.3f} s '
-                f'from the latest sample, beyond effort_timeout '
-                f'{self._effort_timeout_ns * 1e-9:g} s (the stamp must be that of the sample '
-                'it answers; another clock? check use_sim_time)',
-                throttle_duration_sec=THROTTLE_S)
+            if self._throttle.due('effort_stamp'):
+                self.get_logger().warning(
+                    f'effort rejected: stamped {stamp_ns * 1e-9:.6f} s, {-age_ns * 1e-9:+.3f} s '
+                    f'from the latest sample, beyond effort_timeout '
+                    f'{self._effort_timeout_ns * 1e-9:g} s (the stamp must be that of the sample '
+                    f'it answers; another clock? check use_sim_time){self._throttle.suffix}')
             return
         if stamp_ns < self._run_start_ns:
             return  # answers a sample from before the latest reset
