@@ -46,18 +46,27 @@ def stamp_ns(raw):
 
 
 class Monitor(Node):
-    """Record the stamps of truth, inclination and effort, and when each effort arrived."""
+    """
+    Record the stamps of truth, inclination and effort, and when each effort arrived.
+
+    Truth and inclination are watched best effort, as a user would: a reliable reader makes
+    every publish of the node it watches costlier. The sets published are counted from the
+    stamps' grid, so what the monitor itself misses is not taken for a drop of the pipeline.
+    """
 
     def __init__(self, context):
         super().__init__('vdi_load_monitor', context=context)
-        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
+        watched = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             history=HistoryPolicy.KEEP_LAST)
+        answered = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                              history=HistoryPolicy.KEEP_LAST)
         self.recording = False
         self.truth, self.inclination, self.effort_latency = set(), set(), {}
-        self.create_subscription(PendulumState, '/vdi/truth', self._on_truth, qos, raw=True)
-        self.create_subscription(Inclination, '/vdi/inclination', self._on_inclination, qos,
+        self.create_subscription(PendulumState, '/vdi/truth', self._on_truth, watched, raw=True)
+        self.create_subscription(Inclination, '/vdi/inclination', self._on_inclination,
+                                 watched, raw=True)
+        self.create_subscription(EffortCommand, '/vdi/effort', self._on_effort, answered,
                                  raw=True)
-        self.create_subscription(EffortCommand, '/vdi/effort', self._on_effort, qos, raw=True)
 
     def _on_truth(self, raw):
         if self.recording:
@@ -148,13 +157,21 @@ def run_rate(rate_hz, duration, warmup, env, log_dir):
         context.try_shutdown()
     if not window:
         return {'rate': rate_hz, 'sets': 0, 'alive': alive}
+    # The sim stamps sample k at epoch + k / rate: the sample indices between the first and the
+    # last stamp seen are every set it published in the window.
     first, last = min(window), max(window)
-    inclinations = {s for s in monitor.inclination if first <= s <= last}
-    latencies = [monitor.effort_latency[s] / 1e6 for s in window if s in monitor.effort_latency]
+    period_ns = 1e9 / rate_hz
+    sets = round((last - first) / period_ns) + 1
+
+    def index(stamps):
+        return {round((s - first) / period_ns) for s in stamps if first <= s <= last}
+    latencies = [latency / 1e6 for s, latency in monitor.effort_latency.items()
+                 if first <= s <= last]
     return {
-        'rate': rate_hz, 'sets': len(window), 'expected': round(rate_hz * wall),
-        'inclinations': len(inclinations & window), 'efforts': len(latencies),
-        'drops': len(window) - len(latencies), 'p50': percentile(latencies, 0.5),
+        'rate': rate_hz, 'sets': sets, 'expected': round(rate_hz * wall),
+        'truth_missed': sets - len(index(window)),
+        'inclinations': len(index(monitor.inclination)), 'efforts': len(latencies),
+        'drops': sets - len(latencies), 'p50': percentile(latencies, 0.5),
         'p99': percentile(latencies, 0.99), 'max': max(latencies),
         'mean': statistics.fmean(latencies), 'cpu': cpu, 'alive': alive,
     }
@@ -207,17 +224,17 @@ def main(argv=None):
     log_dir = tempfile.mkdtemp(prefix='vdi-load-')
     print(f'domain {env["ROS_DOMAIN_ID"]}, node logs in {log_dir}')
     print('| rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | p99 ms | '
-          'max ms | CPU sim / est / ctl |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
+          'max ms | CPU sim / est / ctl | truth missed by the monitor |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     for rate in args.rates:
         r = run_rate(rate, args.duration, args.warmup, env, log_dir)
         if not r['sets']:
-            print(f'| {rate:g} | 0 | - | - | - | - | - | - | - | nodes alive: {r["alive"]} |')
+            print(f'| {rate:g} | 0 | - | - | - | - | - | - | - | - | nodes alive: {r["alive"]} |')
             continue
         cpu = ' / '.join(f'{100 * c:.0f}%' for c in r['cpu'])
         print(f'| {rate:g} | {r["sets"]} | {r["expected"]} | {r["inclinations"]} | '
               f'{r["efforts"]} | {r["drops"]} | {r["p50"]:.2f} | {r["p99"]:.2f} | '
-              f'{r["max"]:.2f} | {cpu} |', flush=True)
+              f'{r["max"]:.2f} | {cpu} | {r["truth_missed"]} |', flush=True)
     if args.lockstep_seconds > 0:
         steps, wall = run_lockstep(args.lockstep_seconds, env, log_dir)
         print(f'lockstep at 100 Hz: {steps} steps in {wall:.2f} s wall = {steps / wall:.0f} '
