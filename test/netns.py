@@ -3,7 +3,8 @@ Test hosts in network namespaces: a bridged network of hosts, or one host with a
 
 Nothing is created in the host's own namespace. In `BridgedHosts` each host namespace has its
 loopback and one veth end with an address from 198.18.0.0/15 (RFC 2544, benchmarking); the
-other veth ends sit on a bridge inside a hub namespace. `UplinkHost` is one namespace whose
+other veth ends sit on a bridge inside a hub namespace, or, for packet loss without the kernel's
+netem, on nothing: lossy_hub.py forwards between them. `UplinkHost` is one namespace whose
 default route leads into a dead-end veth, so anything not sent to loopback shows up there.
 `remove()` deletes the namespaces, and with them every interface the test made.
 """
@@ -11,10 +12,12 @@ default route leads into a dead-end veth, so anything not sent to loopback shows
 import pathlib
 import subprocess
 import sys
+import time
 import uuid
 
 SUBNET = '198.18.{}.{}'
 SNIFFER = pathlib.Path(__file__).with_name('sniff.py')
+LOSSY_HUB = pathlib.Path(__file__).with_name('lossy_hub.py')
 
 
 def _ip(*args, namespace=None):
@@ -34,6 +37,25 @@ def _add_namespace(namespace, created):
     _ip('link', 'set', 'lo', 'up', namespace=namespace)
 
 
+def _wait_until_running(namespace, interface, timeout=10.0):
+    """
+    Wait until the interface's operational state is up.
+
+    A process started before that (its carrier comes a moment after 'link set up') sees no
+    usable interface: Fast DDS would then announce only its loopback address.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        state = subprocess.run(['ip', 'netns', 'exec', namespace, 'cat',
+                                f'/sys/class/net/{interface}/operstate'],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        if state == 'up':
+            return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'{interface} in {namespace} still {state!r} after {timeout} s')
+        time.sleep(0.05)
+
+
 def _remove_namespaces(created):
     for namespace in reversed(created):
         subprocess.run(['ip', 'netns', 'del', namespace], capture_output=True, timeout=10)
@@ -47,9 +69,14 @@ def sniffer_command(namespace, interface, output_path):
 
 
 class BridgedHosts:
-    """Hosts h0..h(n-1) at 198.18.<net>.1..n on one bridge, removed by remove()."""
+    """
+    Hosts h0..h(n-1) at 198.18.<net>.1..n on one bridge, removed by remove().
 
-    def __init__(self, hosts, net=7):
+    With lossy=True there is no bridge: the process of lossy_hub_command() joins the hosts.
+    """
+
+    def __init__(self, hosts, net=7, lossy=False):
+        self.lossy = lossy
         tag = uuid.uuid4().hex[:6]
         self.hub = f'vdi-hub-{tag}'
         self.hosts = [f'vdi-h{i}-{tag}' for i in range(hosts)]
@@ -64,17 +91,22 @@ class BridgedHosts:
     def _create(self, tag):
         for namespace in [self.hub] + self.hosts:
             _add_namespace(namespace, self._created)
-        # No multicast snooping: its router discovery would be multicast of the bridge's own.
-        _ip('link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0', namespace=self.hub)
-        # Promiscuous, so that the sniffer on br0 sees the frames bridged between hosts.
-        _ip('link', 'set', 'br0', 'promisc', 'on', 'up', namespace=self.hub)
+        if not self.lossy:
+            # No multicast snooping: its router discovery would be multicast of the bridge's.
+            _ip('link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0',
+                namespace=self.hub)
+            # Promiscuous, so that the sniffer on br0 sees the frames bridged between hosts.
+            _ip('link', 'set', 'br0', 'promisc', 'on', 'up', namespace=self.hub)
         for index, (host, address) in enumerate(zip(self.hosts, self.addresses)):
             # Created inside the hub so that no interface ever appears in the host namespace.
             _ip('link', 'add', f'p{index}', 'type', 'veth', 'peer', 'name', 'eth0',
                 'netns', host, namespace=self.hub)
-            _ip('link', 'set', f'p{index}', 'master', 'br0', 'up', namespace=self.hub)
+            hub_side = ['promisc', 'on'] if self.lossy else ['master', 'br0']
+            _ip('link', 'set', f'p{index}', *hub_side, 'up', namespace=self.hub)
             _ip('addr', 'add', f'{address}/24', 'dev', 'eth0', namespace=host)
             _ip('link', 'set', 'eth0', 'up', namespace=host)
+        for host in self.hosts:
+            _wait_until_running(host, 'eth0')
 
     def command(self, host_index, args):
         """Return args wrapped to run inside host host_index."""
@@ -90,16 +122,17 @@ class BridgedHosts:
         env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
         return env
 
-    def set_loss(self, percent):
-        """Drop percent of the packets leaving every host."""
-        for host in self.hosts:
-            subprocess.run(
-                ['ip', 'netns', 'exec', host, 'tc', 'qdisc', 'replace', 'dev', 'eth0', 'root',
-                 'netem', 'loss', f'{percent}%'], check=True, capture_output=True, timeout=10)
-
     def sniffer(self, output_path):
         """Return the command that records every IPv4 destination seen on the bridge."""
+        assert not self.lossy, 'the lossy hub counts the frames itself'
         return sniffer_command(self.hub, 'br0', output_path)
+
+    def lossy_hub_command(self, output_path, loss_percent, seed=1):
+        """Return the command of the hub that joins the hosts and, after SIGUSR1, drops frames."""
+        assert self.lossy, 'the hosts are on a bridge'
+        return ['ip', 'netns', 'exec', self.hub, sys.executable, str(LOSSY_HUB),
+                str(output_path), str(loss_percent), str(seed),
+                *(f'p{index}' for index in range(len(self.hosts)))]
 
     def remove(self):
         _remove_namespaces(self._created)

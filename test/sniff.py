@@ -16,6 +16,16 @@ ETH_P_IP = 0x0800
 PROTOCOLS = {1: 'icmp', 2: 'igmp', 6: 'tcp', 17: 'udp'}
 
 
+def count_frame(frame, ipv4, other):
+    """Count an Ethernet frame: by IPv4 destination and protocol, or else by ethertype."""
+    ethertype = int.from_bytes(frame[12:14], 'big')
+    if ethertype == ETH_P_IP and len(frame) >= 34:
+        key = f'{socket.inet_ntoa(frame[30:34])} {PROTOCOLS.get(frame[23], frame[23])}'
+        ipv4[key] = ipv4.get(key, 0) + 1
+    else:
+        other[hex(ethertype)] = other.get(hex(ethertype), 0) + 1
+
+
 def main(interface, output_path):
     stopped = []
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -30,12 +40,7 @@ def main(interface, output_path):
             frame = sock.recv(65535)
         except (socket.timeout, InterruptedError):
             continue
-        ethertype = int.from_bytes(frame[12:14], 'big')
-        if ethertype == ETH_P_IP and len(frame) >= 34:
-            key = f'{socket.inet_ntoa(frame[30:34])} {PROTOCOLS.get(frame[23], frame[23])}'
-            ipv4[key] = ipv4.get(key, 0) + 1
-        else:
-            other[hex(ethertype)] = other.get(hex(ethertype), 0) + 1
+        count_frame(frame, ipv4, other)
     with open(output_path, 'w') as output:
         json.dump({'ipv4': ipv4, 'other': other}, output)
 
