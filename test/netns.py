@@ -155,6 +155,7 @@ class UplinkHost:
             _ip('addr', 'add', f'{self.ADDRESS}/24', 'dev', 'uplink0', namespace=self.namespace)
             _ip('link', 'set', 'uplink0', 'up', namespace=self.namespace)
             _ip('route', 'add', 'default', 'dev', 'uplink0', namespace=self.namespace)
+            _wait_until_running(self.namespace, 'uplink0')
         except Exception:
             self.remove()
             raise
