@@ -46,7 +46,7 @@
     gyro_timeout: 0.1          # s
     min_g_tilde: 2.0           # m/s^2, below: free fall, INVALID
     calibration_duration: 2.0  # s of samples averaged by the calibration services
-    max_future: 1.0            # s: a stamp further ahead of the node clock is rejected
+    max_future: 1.0            # s: a stamp further ahead of the node clock or other inputs is rejected
     gyro_bias: 0.0             # rad/s, written by estimator/calibrate_gyro
     accel_bias_front: [0.0, 0.0, 0.0]   # m/s^2, written by estimator/calibrate_accelerometers
     accel_bias_rear: [0.0, 0.0, 0.0]

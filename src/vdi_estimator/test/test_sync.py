@@ -193,10 +193,31 @@ def test_far_future_stamp_is_dropped_and_does_not_block_the_source():
     sync = make()
     push_all(sync, triples(5))
     assert sync.push('front', 1e9, 'glitch') == []
-    assert sync.drops['front']['future'] == 1
     sets = push_all(sync, triples(5, start=5))
+    assert sync.drops['front']['future'] == 1
     assert len(sets) == 5 and all(s.gyro_valid for s in sets)
     assert 'glitch' not in {s.front for s in sets}
+
+
+def test_sets_resume_after_all_inputs_pause_longer_than_the_future_tolerance():
+    sync = make(future_tolerance=1.0)
+    push_all(sync, triples(5))
+    # All three resume 2 s later: the first sample of the first one is held until rear confirms.
+    sets = push_all(sync, triples(20, start=205))
+    assert total_drops(sync, 'future') == 0
+    assert [s.stamp for s in sets] == pytest.approx([k * PERIOD for k in range(205, 225)])
+    # The first pair finds only the 2 s old gyro: released without one, as documented.
+    assert all(s.gyro_valid for s in sets[1:])
+
+
+def test_a_glitch_does_not_confirm_itself():
+    sync = make(future_tolerance=1.0)
+    push_all(sync, triples(5))
+    assert sync.push('front', 100.0, 'glitch') == []
+    assert sync.push('front', 100.01, 'glitch') == []   # still ahead of rear and gyro
+    sets = push_all(sync, triples(5, start=5))
+    assert sync.drops['front']['future'] == 2
+    assert len(sets) == 5 and 'glitch' not in {s.front for s in sets}
 
 
 def test_future_check_needs_a_reference():

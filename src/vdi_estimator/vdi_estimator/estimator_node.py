@@ -14,8 +14,9 @@ reason, and is counted as 'flagged'. A covariance marked unknown, element 0 = -1
 (REP-145), is replaced by `accel_noise_variance` / `gyro_noise_variance` on each axis and counted;
 the status is not affected. Only angular_velocity.y of the gyro is used.
 
-Synchronization is `sync.StampSynchronizer` (`sync_tolerance`, `gyro_timeout`): duplicate,
-out-of-order, unmatched and overflowing samples are dropped and counted per reason. When both
+Synchronization is `sync.StampSynchronizer` (`sync_tolerance`, `gyro_timeout`, and `max_future`
+as its tolerance of a stamp ahead of the other inputs): duplicate, out-of-order, future,
+unmatched and overflowing samples are dropped and counted per reason. When both
 accelerometers jump back by more than `max_future` (a restarted simulator, a looped bag), the
 synchronizer and the estimator start afresh.
 
@@ -111,8 +112,8 @@ PARAMETERS = [
     Parameter('calibration_duration', 2.0, 's of samples averaged by the calibration services',
               low=0.01, high=600.0),
     Parameter('max_future', 1.0,
-              's: a stamp further ahead of the node clock is rejected; a jump back further on '
-              'both accelerometers restarts the synchronizer',
+              's: a stamp further ahead of the node clock, or of the other inputs, is rejected; '
+              'a jump back further on both accelerometers restarts the synchronizer',
               low=1e-3, high=3600.0),
     Parameter('gyro_bias', 0.0, 'rad/s, subtracted from the pitch rate (calibrate_gyro)',
               low=-1.0, high=1.0),
@@ -144,10 +145,7 @@ PARAMETERS = [
 ]
 ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'centripetal_source',
                   'min_g_tilde', 'gyro_bias', 'accel_bias_front', 'accel_bias_rear')
-SYNC_KEYS = ('sync_tolerance', 'gyro_timeout')
-# The synchronizer's own future check (relative to the other inputs) drops every sample after a
-# pause of all inputs longer than its tolerance, for good; the node checks against its clock.
-SYNC_FUTURE_TOLERANCE = 1e9
+SYNC_KEYS = ('sync_tolerance', 'gyro_timeout', 'max_future')
 
 
 def build_estimator(values):
@@ -162,7 +160,7 @@ def build_estimator(values):
 def build_synchronizer(values):
     """Return the stamp synchronizer the parameter values describe."""
     return StampSynchronizer(values['sync_tolerance'], values['gyro_timeout'],
-                             future_tolerance=SYNC_FUTURE_TOLERANCE)
+                             future_tolerance=values['max_future'])
 
 
 def check_parameters(values):

@@ -6,9 +6,11 @@ Policy (all times are the samples' stamps, in s; no wall clock is read):
 1. Per source, stamps must increase. A stamp equal to the source's last accepted one is dropped
    as 'duplicate', an older one as 'out_of_order', a non-finite one as 'invalid_stamp'. A stamp
    more than `future_tolerance` ahead of the newest stamp accepted from the other two sources is
-   dropped as 'future' (a clock glitch would otherwise block that source for good). Before any
-   other source has delivered there is no reference and the stamp is accepted. Dropped samples
-   are never used.
+   held back (a clock glitch would otherwise block that source for good): a later sample of
+   another source within the tolerance of it confirms it and it is accepted (after a pause of
+   every input, the first stream to resume); a later sample of its own source drops it as
+   'future'. Before any other source has delivered there is no reference and the stamp is
+   accepted. Dropped samples are never used.
 2. front and rear pair when their stamps differ by at most `sync_tolerance`. The streams are
    merged oldest first: a head that can no longer pair (it is older than the other head by more
    than the tolerance) is dropped as 'unmatched'. Keep the tolerance below half the sample
@@ -72,6 +74,7 @@ class StampSynchronizer:
         """Forget all pending samples and stamps (keep the counters)."""
         self._queues = {source: deque() for source in SOURCES}
         self._last = dict.fromkeys(SOURCES, -math.inf)
+        self._held = {}   # source -> (stamp, data) ahead of the others, waiting for confirmation
         self._gyro_reference = -math.inf  # newest gyro stamp, or the first stamp of all
         self._pairs = deque()
         self._gyro_before = None    # newest gyro entry removed as too old: the stale rate
@@ -96,21 +99,33 @@ class StampSynchronizer:
         if stamp <= last[source]:
             drops['duplicate' if stamp == last[source] else 'out_of_order'] += 1
             return []
-        reference = max(last[other] for other in SOURCES if other != source)
-        if reference > -math.inf and stamp - reference > self.future_tolerance:
+        held = self._held
+        if source in held:
+            del held[source]   # not confirmed before its source went on
             drops['future'] += 1
-            return []
-        last[source] = stamp
+        others = [other for other in SOURCES if other != source]
+        reference = max(last[other] for other in others)
+        if reference > -math.inf and stamp - reference > self.future_tolerance:
+            confirmed = [other for other in others
+                         if other in held and stamp - held[other][0] <= self.future_tolerance]
+            if not confirmed:
+                held[source] = (stamp, data)
+                return []
+            for other in confirmed:
+                self._accept(other, *held.pop(other))
+        self._accept(source, stamp, data)
+        self._pair()
+        return self._release() if self._pairs else []
+
+    def _accept(self, source, stamp, data):
+        self._last[source] = stamp
         if source == 'gyro' or self._gyro_reference == -math.inf:
             self._gyro_reference = stamp
         queue = self._queues[source]
         if len(queue) >= self.max_pending:
             queue.popleft()
-            drops['overflow'] += 1
+            self.drops[source]['overflow'] += 1
         queue.append((stamp, data))
-        if source != 'gyro':
-            self._pair()
-        return self._release() if self._pairs else []
 
     def _pair(self):
         """Move front/rear pairs from the source queues to the pair queue."""
