@@ -3,8 +3,8 @@ Load benchmark of the ROS pipeline: sim -> estimator -> controller, three proces
 
 Per sample rate it runs the three nodes in real time for a while and reports the sample sets
 published, the inclinations and efforts produced for them, drops, the latency from the sample
-stamp to the effort arriving at a monitor (an upper bound of the controller's publish latency),
-and the CPU of each node. Then it runs the loop in lockstep as fast as it goes and reports
+stamp to the effort's reception by a monitor process (an upper bound of the controller's publish
+latency), and the CPU of each node and of the monitor. Then it runs the loop in lockstep as fast as it goes and reports
 sim time / wall time. Prints figures; asserts nothing.
 
 Run inside the environment: ./vdi exec python bench/load_bench.py --help
@@ -25,7 +25,6 @@ import time
 from ament_index_python.packages import get_package_prefix
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
@@ -37,6 +36,7 @@ NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
          ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
          ('vdi_controller', 'controller_node', 'vdi_controller')]
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+POLL_S = 0.005
 
 
 def stamp_ns(raw):
@@ -49,9 +49,12 @@ class Monitor(Node):
     """
     Record the stamps of truth, inclination and effort, and when each effort arrived.
 
-    Truth and inclination are watched best effort, as a user would: a reliable reader makes
-    every publish of the node it watches costlier. The sets published are counted from the
-    stamps' grid, so what the monitor itself misses is not taken for a drop of the pipeline.
+    The monitor must tax the pipeline as little as it can: it is never spun (an executor pass
+    costs about 150 us here, three per sample set at 1 kHz would take a core), but polls its
+    readers every POLL_S, and takes an effort's arrival time from the middleware's receive
+    timestamp. Truth and inclination are read best effort, as a user would watch them: a
+    reliable reader makes every publish of the node it watches costlier. The sets published
+    are counted from the stamps' grid, so what the monitor misses is not taken for a drop.
     """
 
     def __init__(self, context):
@@ -60,26 +63,36 @@ class Monitor(Node):
                              history=HistoryPolicy.KEEP_LAST)
         answered = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                               history=HistoryPolicy.KEEP_LAST)
-        self.recording = False
         self.truth, self.inclination, self.effort_latency = set(), set(), {}
-        self.create_subscription(PendulumState, '/vdi/truth', self._on_truth, watched, raw=True)
-        self.create_subscription(Inclination, '/vdi/inclination', self._on_inclination,
-                                 watched, raw=True)
-        self.create_subscription(EffortCommand, '/vdi/effort', self._on_effort, answered,
-                                 raw=True)
+        unused = lambda raw: None   # noqa: E731 (polled, never called back)
+        self._readers = [
+            (self.create_subscription(PendulumState, '/vdi/truth', unused, watched, raw=True),
+             self._on_truth),
+            (self.create_subscription(Inclination, '/vdi/inclination', unused, watched,
+                                      raw=True), self._on_inclination),
+            (self.create_subscription(EffortCommand, '/vdi/effort', unused, answered,
+                                      raw=True), self._on_effort)]
 
-    def _on_truth(self, raw):
-        if self.recording:
-            self.truth.add(stamp_ns(raw))
+    def poll_for(self, seconds, until=None):
+        """Take what the readers hold, every POLL_S, for seconds or until until() is true."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not (until and until()):
+            for subscription, record in self._readers:
+                with subscription.handle:
+                    while (taken := subscription.handle.take_message(
+                            subscription.msg_type, True)) is not None:
+                        record(*taken)
+            time.sleep(POLL_S)
 
-    def _on_inclination(self, raw):
-        if self.recording:
-            self.inclination.add(stamp_ns(raw))
+    def _on_truth(self, raw, info):
+        self.truth.add(stamp_ns(raw))
 
-    def _on_effort(self, raw):
-        if self.recording:
-            stamp = stamp_ns(raw)
-            self.effort_latency[stamp] = time.time_ns() - stamp
+    def _on_inclination(self, raw, info):
+        self.inclination.add(stamp_ns(raw))
+
+    def _on_effort(self, raw, info):
+        stamp = stamp_ns(raw)
+        self.effort_latency[stamp] = info['received_timestamp'] - stamp
 
 
 def cpu_seconds(pid):
@@ -117,12 +130,6 @@ def stop_nodes(processes):
             process.wait(5)
 
 
-def spin_for(executor, seconds):
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-
-
 def percentile(values, fraction):
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
@@ -135,24 +142,23 @@ def run_rate(rate_hz, duration, warmup, env, log_dir):
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
     monitor = Monitor(context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(monitor)
     processes = start_nodes(env, overrides, log_dir, f'{rate_hz:g}hz')
     try:
-        spin_for(executor, warmup)
-        cpu_start = [cpu_seconds(p.pid) for p in processes]
+        monitor.poll_for(warmup)
+        monitor.truth.clear()
+        monitor.inclination.clear()
+        cpu_start = [cpu_seconds(p.pid) for p in processes] + [time.process_time()]
         wall_start = time.monotonic()
-        monitor.recording = True
-        spin_for(executor, duration)
+        monitor.poll_for(duration)
         wall = time.monotonic() - wall_start
-        cpu = [(cpu_seconds(p.pid) - c) / wall for p, c in zip(processes, cpu_start)]
+        cpu_end = [cpu_seconds(p.pid) for p in processes] + [time.process_time()]
+        cpu = [(end - start) / wall for start, end in zip(cpu_start, cpu_end)]
         alive = [p.poll() is None for p in processes]
         # The samples of the window are judged; answers to its last ones may still arrive.
         window = set(monitor.truth)
-        spin_for(executor, 0.5)
+        monitor.poll_for(0.5)
     finally:
         stop_nodes(processes)
-        executor.shutdown()
         monitor.destroy_node()
         context.try_shutdown()
     if not window:
@@ -188,22 +194,15 @@ def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
     monitor = Monitor(context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(monitor)
     processes = start_nodes(env, overrides, log_dir, 'lockstep')
     try:
-        monitor.recording = True
-        deadline = time.monotonic() + 30.0
-        while not monitor.truth and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        monitor.poll_for(30.0, until=lambda: monitor.truth)
         start_count, start = len(monitor.truth), time.monotonic()
         target = start_count + int(sim_seconds * rate_hz)
-        while len(monitor.truth) < target and time.monotonic() - start < 10 * sim_seconds:
-            executor.spin_once(timeout_sec=0.05)
+        monitor.poll_for(10 * sim_seconds, until=lambda: len(monitor.truth) >= target)
         return len(monitor.truth) - start_count, time.monotonic() - start
     finally:
         stop_nodes(processes)
-        executor.shutdown()
         monitor.destroy_node()
         context.try_shutdown()
 
@@ -224,7 +223,7 @@ def main(argv=None):
     log_dir = tempfile.mkdtemp(prefix='vdi-load-')
     print(f'domain {env["ROS_DOMAIN_ID"]}, node logs in {log_dir}')
     print('| rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | p99 ms | '
-          'max ms | CPU sim / est / ctl | truth missed by the monitor |')
+          'max ms | CPU sim / est / ctl / monitor | truth missed by the monitor |')
     print('|---|---|---|---|---|---|---|---|---|---|---|')
     for rate in args.rates:
         r = run_rate(rate, args.duration, args.warmup, env, log_dir)
