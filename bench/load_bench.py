@@ -2,10 +2,11 @@
 Load benchmark of the ROS pipeline: sim -> estimator -> controller, three processes.
 
 Per sample rate it runs the three nodes in real time for a while and reports the sample sets
-published, the inclinations and efforts produced for them, drops, the latency from the sample
-stamp to the effort's reception by a monitor process (an upper bound of the controller's publish
-latency), and the CPU of each node and of the monitor. Then it runs the loop in lockstep as fast as it goes and reports
-sim time / wall time. Prints figures; asserts nothing.
+published, the inclinations (as a best-effort reader sees them) and efforts produced for them,
+drops (sets no effort answered), the latency from the sample stamp to the effort's reception by
+a monitor process (an upper bound of the controller's publish latency), and the CPU of each node
+and of the monitor. Then it runs the loop in lockstep as fast as it goes and reports sim time /
+wall time. Prints figures; asserts nothing.
 
 Run inside the environment: ./vdi exec python bench/load_bench.py --help
 """

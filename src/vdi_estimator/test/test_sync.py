@@ -218,6 +218,10 @@ def test_a_glitch_does_not_confirm_itself():
     sets = push_all(sync, triples(5, start=5))
     assert sync.drops['front']['future'] == 2
     assert len(sets) == 5 and 'glitch' not in {s.front for s in sets}
+    # Nor does a later jump of another input confirm a glitch far from it.
+    assert sync.push('front', 100.0, 'glitch') == []
+    sets = push_all(sync, triples(5, start=300, sources=('rear', 'gyro', 'front')))
+    assert 'glitch' not in {s.front for s in sets} and len(sets) == 5
 
 
 def test_future_check_needs_a_reference():

@@ -107,7 +107,7 @@ class StampSynchronizer:
         reference = max(last[other] for other in others)
         if reference > -math.inf and stamp - reference > self.future_tolerance:
             confirmed = [other for other in others
-                         if other in held and stamp - held[other][0] <= self.future_tolerance]
+                         if other in held and abs(stamp - held[other][0]) <= self.future_tolerance]
             if not confirmed:
                 held[source] = (stamp, data)
                 return []
