@@ -35,6 +35,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
+from vdi_common.testing import stop_process
 from vdi_msgs.msg import Inclination
 
 GRAVITY = 9.81
@@ -191,7 +192,7 @@ def run(args):
     finally:
         context.try_shutdown()
         if node:
-            stop(node)
+            stop_process(node, timeout=10.0)
     problems = {key: int(value) for key, value in values.items()
                 if (' dropped ' in key or ' rejected ' in key) and value.isdigit()}
     latency = np.array(client.latencies_ns) * 1e-6
@@ -217,17 +218,6 @@ def node_latency(reports):
     return {'p50': float(np.median([float(r['latency p50 (ms)']) for r in periods])),
             'p99': max(float(r['latency p99 (ms)']) for r in periods),
             'max': max(float(r['latency max (ms)']) for r in periods)}
-
-
-def stop(process):
-    """Stop the node by PID: SIGINT, then SIGKILL if it does not exit within 10 s."""
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(10.0)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(5.0)
 
 
 def main(argv=None):

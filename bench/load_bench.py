@@ -15,7 +15,6 @@ import argparse
 import os
 import pathlib
 import random
-import signal
 import statistics
 import struct
 import subprocess
@@ -28,6 +27,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from vdi_common.testing import stop_process
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
 import yaml
 
@@ -119,18 +119,6 @@ def start_nodes(env, overrides, log_dir, run):
     return processes
 
 
-def stop_nodes(processes):
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(5)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(5)
-
-
 def percentile(values, fraction):
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
@@ -159,7 +147,8 @@ def run_rate(rate_hz, duration, warmup, env, log_dir):
         window = set(monitor.truth)
         monitor.poll_for(0.5)
     finally:
-        stop_nodes(processes)
+        for process in processes:
+            stop_process(process)
         monitor.destroy_node()
         context.try_shutdown()
     if not window:
@@ -203,7 +192,8 @@ def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
         monitor.poll_for(10 * sim_seconds, until=lambda: len(monitor.truth) >= target)
         return len(monitor.truth) - start_count, time.monotonic() - start
     finally:
-        stop_nodes(processes)
+        for process in processes:
+            stop_process(process)
         monitor.destroy_node()
         context.try_shutdown()
 

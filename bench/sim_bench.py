@@ -18,7 +18,6 @@ Run it in the workspace environment:  ./vdi exec python bench/sim_bench.py [--he
 import argparse
 import os
 import random
-import signal
 import subprocess
 import sys
 import time
@@ -31,6 +30,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
+from vdi_common.testing import stop_process
 from vdi_msgs.msg import EffortCommand, PendulumState
 
 NANOSECONDS = 1_000_000_000
@@ -49,16 +49,6 @@ def start_sim(domain, namespace, parameters):
         args += ['-p', f'{name}:={value}']
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, start_new_session=True)
-
-
-def stop_sim(process):
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(10.0)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(10.0)
 
 
 def cpu_seconds(pid):
@@ -97,7 +87,7 @@ def bench_lockstep(context, domain, namespace, steps, rate_hz):
         if not spin_until(executor, lambda: len(received) > steps, 10.0 + steps / 50.0):
             sys.exit(f'sim_bench: lockstep stalled after {len(received)} steps')
     finally:
-        stop_sim(sim)
+        stop_process(sim, timeout=10.0)
         executor.shutdown()
         node.destroy_node()
     wall = received[steps] - received[0]
@@ -145,7 +135,7 @@ def bench_paced(context, domain, namespace, duration, rate_hz, all_topics):
         spin_until(executor, lambda: time.monotonic() - wall_start >= duration, duration + 1.0)
         cpu, wall = cpu_seconds(sim.pid) - cpu_start, time.monotonic() - wall_start
     finally:
-        stop_sim(sim)
+        stop_process(sim, timeout=10.0)
         executor.shutdown()
         node.destroy_node()
     truth = stamps['truth']

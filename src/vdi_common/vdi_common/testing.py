@@ -56,6 +56,18 @@ def ros_environment(domain_id, base=None):
     return env
 
 
+def stop_process(popen, timeout=STOP_TIMEOUT):
+    """Stop a process started in a session of its own: SIGINT, then SIGKILL to its group."""
+    if popen.poll() is None:
+        popen.send_signal(signal.SIGINT)
+    try:
+        popen.wait(timeout)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(popen.pid, signal.SIGKILL)
+        popen.wait(STOP_TIMEOUT)
+
+
 class ChildProcess:
     """A program in a session of its own, output in a file, stopped by its PID."""
 
@@ -103,8 +115,5 @@ class ChildProcess:
 
     def kill(self):
         """Stop it if it still runs: SIGINT, then SIGKILL to its process group."""
-        if self.interrupt() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.pid, signal.SIGKILL)
-            self.popen.wait(STOP_TIMEOUT)
+        stop_process(self.popen)
         self._log.close()
