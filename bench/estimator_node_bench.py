@@ -43,6 +43,7 @@ TILT = 0.05            # rad, the body at rest
 ACCEL_SIGMA = 0.035    # m/s^2, ADXL213 at 1 kHz
 GYRO_SIGMA = 5.9e-3    # rad/s, ADXRS450 at 1 kHz
 WARMUP_SETS = 20
+MATCH_SETTLE_S = 1.0
 
 
 def parse_args(argv):
@@ -160,6 +161,9 @@ def run(args):
         client = Client(context)
         if not client.spin_until(client.connected, 30.0):
             raise RuntimeError(f'estimator_node not connected within 30 s (log: {log_name})')
+        # The graph shows the endpoints before both sides of each match are complete: samples
+        # sent at once can be lost.
+        client.spin_until(lambda: False, MATCH_SETTLE_S)
         total = int(round(args.rate * args.duration))
         triples = imu_messages(np.random.default_rng(0), WARMUP_SETS + total)
         # Warm-up: the path works end to end before anything is measured.
