@@ -2,6 +2,7 @@
 
 import os
 import subprocess
+import threading
 import time
 
 from conftest import executable_path
@@ -9,12 +10,14 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
+from vdi_msgs.msg import EffortCommand
 
 NODES = [
     ('vdi_sim', 'sim_node', 'vdi_sim'),
     ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
     ('vdi_controller', 'controller_node', 'vdi_controller'),
 ]
+ATTEMPTS = 8   # the race is one of timing: several stops, each while messages are taken
 TOOLS = [
     ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'echo'),
     ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'), ('vdi_controller', 'sweep'),
@@ -51,6 +54,30 @@ def test_node_starts_and_stops_on_sigint(processes, ros_env, package, executable
     started = time.monotonic()
     assert node.interrupt(timeout=5.0) == 0, node.output
     assert time.monotonic() - started < 5.0
+
+
+def test_sim_stops_cleanly_on_sigint_while_flooded_with_efforts(processes, ros_env, probe):
+    # Ctrl-C while messages are being taken must still exit 0, without a traceback.
+    effort = probe.publisher('/vdi/effort', EffortCommand)
+    flooding = threading.Event()
+
+    def flood():
+        while flooding.is_set():
+            effort.publish(EffortCommand(mode=EffortCommand.MODE_TORQUE))
+    for attempt in range(ATTEMPTS):
+        sim = processes([str(executable_path('vdi_sim', 'sim_node'))], f'sim_{attempt}')
+        assert probe.wait_until(lambda: effort.get_subscription_count() == 1, 15.0), sim.output
+        flooding.set()
+        flooder = threading.Thread(target=flood)
+        flooder.start()
+        try:
+            time.sleep(0.5)
+            assert sim.interrupt(timeout=5.0) == 0, sim.output
+        finally:
+            flooding.clear()
+            flooder.join(5.0)
+        assert 'Traceback' not in sim.output, sim.output
+        assert probe.wait_until(lambda: effort.get_subscription_count() == 0, 15.0)
 
 
 @pytest.mark.parametrize('package,executable', TOOLS)

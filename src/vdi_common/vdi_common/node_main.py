@@ -21,6 +21,11 @@ def run_node(node_class, args=None):
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # Ctrl-C shuts the context down under the executor; a message it was taking then fails
+        # ('Unable to convert call argument'). That is the shutdown, not a fault of the node.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
