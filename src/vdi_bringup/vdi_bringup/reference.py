@@ -4,21 +4,19 @@ The pure-harness twin of a ROS run: the same parameter files, the same scenario,
 `node_parameters` reads ROS 2 parameter files the way rcl applies them to one node (later files
 and more specific keys win; nested mappings become dotted names), and `scenario_from_system`
 turns the parameters a system file gives the sim, the estimator and the controller into a
-`vdi_controller.harness.Scenario`. The
-harness follows the same sampling convention and random stream as the lockstep ROS loop, so its
-trajectory is the reference the demo and the system tests compare the ROS loop with.
+`vdi_controller.harness.Scenario`. The values are resolved against the nodes' own schemas and
+turned into objects by the same builders the nodes use, so a default or a range exists once.
+The harness follows the same sampling convention and random stream as the lockstep ROS loop, so
+its trajectory is the reference the demo and the system tests compare the ROS loop with.
 """
 
 import fnmatch
 
 from vdi_controller.harness import Scenario
-from vdi_sim.plant import PlantParams
-from vdi_sim.profiles import make_profile
-from vdi_sim.sensors import Geometry
+from vdi_controller.parameters import controller_arguments, CONTROLLER_SCHEMA
+from vdi_estimator.parameters import estimator_arguments, ESTIMATOR_SCHEMA
+from vdi_sim.parameters import base_profile, plant_params, sensor_geometry, SIM_SCHEMA
 import yaml
-
-CONTROLLER_PARAMETERS = ('alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min',
-                         'theta_hat_max', 'effort_limit', 'max_inclination')
 
 
 def _flatten(mapping, prefix=''):
@@ -64,31 +62,23 @@ def scenario_from_system(system, duration, sim='vdi_sim', estimator='vdi_estimat
 
 
 def scenario(sim, estimator, controller, duration):
-    """Return the harness scenario of the nodes' parameters (dicts, ROS names)."""
-    mode = controller.get('mode', 'torque')
-    if sim.get('actuation', 'torque') != mode:
-        raise ValueError(f"the sim is actuated by {sim.get('actuation')!r} but the controller "
+    """
+    Return the harness scenario of the nodes' parameters (dicts of what files give, ROS names).
+
+    Raise vdi_common.schema.ParameterError where a node would refuse to start, ValueError when
+    the sim's actuation is not the controller's mode.
+    """
+    sim = SIM_SCHEMA.resolve(sim)
+    estimator_mode, estimator_options = estimator_arguments(ESTIMATOR_SCHEMA.resolve(estimator))
+    mode, gains = controller_arguments(CONTROLLER_SCHEMA.resolve(controller))
+    if sim['actuation'] != mode:
+        raise ValueError(f"the sim is actuated by {sim['actuation']!r} but the controller "
                          f'runs in {mode!r} mode')
-    plant = PlantParams(**{field: sim[name] for field, name in (
-        ('mass', 'mass'), ('com_distance', 'com_distance'), ('inertia_com', 'inertia_com'),
-        ('damping', 'damping'), ('gravity', 'gravity'), ('fall_angle', 'fall_angle'))
-        if name in sim})
-    profile = make_profile(sim.get('base_profile', 'none'), sim.get('base_amplitude', 0.0),
-                           sim.get('base_period', 1.0), sim.get('heave_amplitude', 0.0),
-                           sim.get('heave_period', 1.0))
-    gains = {name: controller.get(name, controller.get(f'{mode}.{name}'))
-             for name in CONTROLLER_PARAMETERS}
-    if mode == 'acceleration':
-        gains.update(acceleration_target=controller.get('acceleration_target', 'dea'),
-                     gravity=plant.gravity)
-    estimator_options = {name: estimator[name] for name in (
-        'centripetal_source', 'min_g_tilde', 'gyro_bias') if name in estimator}
     return Scenario(
-        mode=mode, initial_beta=sim.get('initial_beta', 0.0),
-        initial_omega=sim.get('initial_omega', 0.0), duration=duration,
-        rate_hz=sim.get('rate_hz', 100.0), substeps=sim.get('substeps', 4), plant=plant,
-        geometry=Geometry(sim.get('sensor_distance', 2.0), sim.get('sensor_baseline', 0.25)),
+        mode=mode, initial_beta=sim['initial_beta'], initial_omega=sim['initial_omega'],
+        duration=duration, rate_hz=sim['rate_hz'], substeps=sim['substeps'],
+        plant=plant_params(sim), geometry=sensor_geometry(sim),
         accel_noise_density=sim['accel_noise_density'],
-        gyro_noise_density=sim['gyro_noise_density'], gyro_bias=sim.get('gyro_bias', 0.0),
-        seed=sim.get('seed', 0), base_profile=profile, controller=gains,
-        estimator_mode=estimator.get('mode', 'closed_form'), estimator=estimator_options)
+        gyro_noise_density=sim['gyro_noise_density'], gyro_bias=sim['gyro_bias'],
+        seed=sim['seed'], base_profile=base_profile(sim), controller=gains,
+        estimator_mode=estimator_mode, estimator=estimator_options)

@@ -1,4 +1,4 @@
-"""ParameterTable declares, rejects bad start-up values and bad run-time sets."""
+"""ParameterTable declares, rejects bad start-up values and bad run-time sets; Schema agrees."""
 
 import pathlib
 import random
@@ -8,20 +8,17 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
-from vdi_common.parameters import Parameter, ParameterError, ParameterTable, SHARED_PARAMETERS
+from vdi_common.parameters import ParameterTable
+from vdi_common.schema import Parameter, ParameterError, Schema, SHARED_PARAMETERS
 import yaml
 
-ROWS = [
+ROWS = Schema([
     Parameter('rate_hz', 100.0, 'sample rate, Hz', low=1.0, high=2000.0, read_only=True),
     Parameter('mode', 'torque', 'actuation', choices=('torque', 'acceleration')),
     Parameter('gamma', [1.0, 2.0, 3.0], 'adaptation gains', low=0.0, high=1e6, length=3),
     Parameter('enabled', True, 'act on input'),
     Parameter('substeps', 4, 'integration steps per sample', low=1, high=100),
-]
-
-
-def no_equal_gains(values):
-    return 'gamma: equal gains' if len(set(values['gamma'])) == 1 else None
+], lambda values: 'gamma: equal gains' if len(set(values['gamma'])) == 1 else None)
 
 
 @pytest.fixture
@@ -39,7 +36,7 @@ def make_node(context, overrides=()):
 
 def test_defaults_declared_with_descriptions(context):
     node = make_node(context)
-    values = ParameterTable(ROWS, no_equal_gains).declare(node)
+    values = ParameterTable(ROWS).declare(node)
     assert values == {'rate_hz': 100.0, 'mode': 'torque', 'gamma': [1.0, 2.0, 3.0],
                       'enabled': True, 'substeps': 4}
     descriptor = node.describe_parameter('rate_hz')
@@ -60,12 +57,15 @@ def test_defaults_declared_with_descriptions(context):
 def test_bad_start_up_value_names_the_parameter(context, name, value, words):
     node = make_node(context, [(name, value)])
     with pytest.raises(ParameterError, match=words):
-        ParameterTable(ROWS, no_equal_gains).declare(node)
+        ParameterTable(ROWS).declare(node)
+    # The ROS-free resolution rejects the same value for the same reason.
+    with pytest.raises(ParameterError, match=words):
+        ROWS.resolve({name: value})
 
 
 def test_bad_run_time_set_is_rejected_and_changes_nothing(context):
     node = make_node(context)
-    table = ParameterTable(ROWS, no_equal_gains)
+    table = ParameterTable(ROWS)
     table.declare(node)
     result = node.set_parameters([RosParameter('mode', value='hover')])[0]
     assert not result.successful and 'hover' in result.reason
@@ -77,13 +77,13 @@ def test_bad_run_time_set_is_rejected_and_changes_nothing(context):
     assert not node.set_parameters([RosParameter('rate_hz', value=50.0)])[0].successful
 
 
-FOLLOWING_ROWS = [
+FOLLOWING_ROWS = Schema([
     Parameter('mode', 'torque', 'actuation', choices=('torque', 'acceleration')),
     Parameter('torque.gain', 4.0, 'gain of the torque mode', low=0.0, high=10.0),
     Parameter('acceleration.gain', 1.0, 'gain of the acceleration mode', low=0.0, high=10.0),
     Parameter('gain', 4.0, 'gain of the active mode', low=0.0, high=10.0,
               default_from=lambda values: values[values['mode'] + '.gain']),
-]
+])
 
 
 @pytest.mark.parametrize('overrides,gain', [
@@ -96,6 +96,14 @@ def test_default_from_earlier_rows_unless_given(context, overrides, gain):
     node = make_node(context, overrides)
     assert ParameterTable(FOLLOWING_ROWS).declare(node)['gain'] == gain
     assert node.get_parameter('gain').value == gain
+    assert FOLLOWING_ROWS.resolve(dict(overrides))['gain'] == gain
+
+
+def test_resolve_ignores_names_of_other_nodes_and_gives_every_default():
+    values = ROWS.resolve({'sensor_distance': 3.0, 'substeps': 8})
+    assert values == {'rate_hz': 100.0, 'mode': 'torque', 'gamma': [1.0, 2.0, 3.0],
+                      'enabled': True, 'substeps': 8}
+    assert ROWS.defaults() == dict(values, substeps=4)
 
 
 def test_shared_parameters_are_the_shared_section_of_config_yaml():

@@ -243,7 +243,7 @@ def test_efforts_equal_the_pure_controller_with_the_inclination_stamps(
         answered.append(msg.header.stamp)
     assert [effort.header.stamp for effort in rig.efforts] == answered
     assert any(state.saturated for state in rig.states) == ('effort_limit' in overrides)
-    assert rig.node._counts['invalid'] == 1
+    assert rig.node._activity.counts['invalid'] == 1
 
 
 def test_invalid_inclination_changes_no_effort_and_the_stale_timer_runs(make_rig):
@@ -253,7 +253,8 @@ def test_invalid_inclination_changes_no_effort_and_the_stale_timer_runs(make_rig
     assert effort.effort != 0.0
     rig.send(inclination(T0 + DT, math.nan, status=Inclination.STATUS_INVALID,
                          message='non-finite accelerometer reading'))
-    rig.spin_until(lambda: rig.node._counts['invalid'] == 1, 'the INVALID inclination counted')
+    rig.spin_until(lambda: rig.node._activity.counts['invalid'] == 1,
+                   'the INVALID inclination counted')
     rig.spin_for(0.1)
     assert len(rig.efforts) == 1 and len(rig.states) == 1
     # A stream of INVALID inclinations is no input: STALE_INPUT follows.
@@ -284,7 +285,8 @@ def test_unusable_fields_are_not_acted_on(make_rig):
     # DEGRADED with beta unknown: the acceleration law cannot run on it.
     rig.send(inclination(T0 + DT, theta=0.1, beta=math.nan,
                          status=Inclination.STATUS_DEGRADED))
-    rig.spin_until(lambda: rig.node._counts['unusable'] == 1, 'the unusable inclination counted')
+    rig.spin_until(lambda: rig.node._activity.counts['unusable'] == 1,
+                   'the unusable inclination counted')
     rig.spin_for(0.1)
     assert len(rig.efforts) == 1
     _, state = rig.answer(inclination(T0 + 2 * DT, theta=0.1, phi=0.1))
@@ -588,7 +590,7 @@ def test_benchmark_inclination_callback(make_rig):
     print(f'inclination callback (convert, control, publish 3 messages): '
           f'p50 {statistics.median(durations) * 1e6:.1f} us, '
           f'p99 {durations[int(0.99 * len(durations))] * 1e6:.1f} us')
-    assert rig.node._counts['acted_on'] == len(messages)
+    assert rig.node._activity.counts['acted_on'] == len(messages)
 
 
 def test_benchmark_round_trip(make_rig):

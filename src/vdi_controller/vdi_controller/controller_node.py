@@ -33,135 +33,41 @@ elements in torque mode and 4 in acceleration mode; a set that breaks this, or a
 controller rejects, changes nothing and reports why.
 """
 
-import functools
 import math
 
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+from vdi_common.activity import Activity
+from vdi_common.actuation import mode_code
 from vdi_common.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from vdi_common.log_throttle import LogThrottle
 from vdi_common.node_main import run_node
-from vdi_common.parameters import Parameter, ParameterTable
-from vdi_controller.adaptive import (ACCELERATION_TARGETS, make_controller, MODES,
-                                     STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD,
-                                     STATUS_STALE_INPUT)
-from vdi_estimator.estimate import Estimate, STATUS_DEGRADED, STATUS_OK
+from vdi_common.parameters import ParameterTable
+from vdi_common.qos import quiet_publisher, quiet_subscription, sensor_data_qos
+from vdi_common.stamps import to_seconds
+from vdi_controller.adaptive import STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD
+from vdi_controller.adaptive import STATUS_STALE_INPUT
+from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA, LAW_PARAMETERS
+from vdi_controller.parameters import MODE_PARAMETERS
+from vdi_controller.presets import PRESETS
+from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_OK
+from vdi_estimator.inclination import INCLINATION_FIELDS
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination
 
-INPUT_QOS = QoSProfile(depth=1000, reliability=qos_profile_sensor_data.reliability,
-                       durability=qos_profile_sensor_data.durability)
-MODE_CODES = {'torque': EffortCommand.MODE_TORQUE,
-              'acceleration': EffortCommand.MODE_ACCELERATION}
+# Sensor-data QoS, but 1 s deep at 1 kHz: the default depth of 5 drops under a stall.
+INPUT_DEPTH = 1000
 STATUS_NAMES = {STATUS_ACTIVE: 'ACTIVE', STATUS_HOLD: 'HOLD',
                 STATUS_STALE_INPUT: 'STALE_INPUT', STATUS_FALLEN: 'FALLEN'}
 USABLE_INPUT = (STATUS_OK, STATUS_DEGRADED)
 LOG_PERIOD = 2.0   # s between two logs of the same kind
-THETA_HAT_ORDER = {'torque': '[K_d, m r_C, I_O]',
-                   'acceleration': '[K_d/r_C, I_C/r_C, m, m r_C]'}
-
-# The paper's gains (vdi-model.md sections 5 and 6) with projection bounds around the default
-# plant's parameters and effort limits; config/vdi.yaml documents the same values.
-PRESETS = {
-    'torque': {
-        'alpha': 4.0, 'k': 2.0, 'gamma': [1000.0] * 3, 'theta_hat_initial': [0.0] * 3,
-        'theta_hat_min': [0.0] * 3, 'theta_hat_max': [100.0, 1000.0, 2000.0],
-        'effort_limit': 1000.0, 'max_inclination': 1.2,
-    },
-    'acceleration': {
-        'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4, 'theta_hat_initial': [0.0] * 4,
-        'theta_hat_min': [0.0] * 4, 'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0],
-        'effort_limit': 5000.0, 'max_inclination': 1.3,
-    },
-}
-DEFAULT_MODE = 'torque'
-
-# The parameters that differ per mode: (description, low, high).
-MODE_PARAMETERS = {
-    'alpha': ('gain of the filtered error r = de/dt + alpha e, > 0.5', 0.5, 1e4),
-    'k': ('feedback gain on the filtered error r, > 0.5', 0.5, 1e6),
-    'gamma': ('diagonal of the adaptation gain Gamma, in the order of theta_hat', 0.0, 1e9),
-    'theta_hat_initial': ('theta_hat at start, after a mode switch and on controller/reset',
-                          -1e9, 1e9),
-    'theta_hat_min': ('lower projection bound of each theta_hat element (-.inf: none)',
-                      None, None),
-    'theta_hat_max': ('upper projection bound of each theta_hat element (.inf: none)',
-                      None, None),
-    'effort_limit': ('limit of |effort|, > 0: N m in torque mode, N in acceleration mode',
-                     0.0, 1e7),
-    'max_inclination': ('rad, < pi/2: beyond this |theta| (torque mode) or |beta| '
-                        '(acceleration mode) the controller latches FALLEN', 0.0, math.pi / 2),
-}
-CONTROLLER_PARAMETERS = ('mode', 'acceleration_target', 'gravity', *MODE_PARAMETERS)
+COUNTERS = ('received', 'acted_on', 'invalid', 'unusable', 'stale_events', 'saturated')
 
 
-def _preset_value(name, values):
-    """Return the start-up mode's preset of name (the start-up default of the flat name)."""
-    value = values[f"{values['mode']}.{name}"]
-    return list(value) if isinstance(value, list) else value
-
-
-def parameter_rows():
-    """Return the declared parameters, in declaration order."""
-    rows = [
-        Parameter('gravity', 9.81, 'g, m/s^2 (acceleration mode regressor)', low=0.1,
-                  high=100.0),
-        Parameter('mode', DEFAULT_MODE, 'effort commanded: torque at the base (N m) or '
-                  'horizontal force on the base (N); a switch loads the mode preset',
-                  choices=MODES),
-        Parameter('acceleration_target', 'dea', 'acceleration mode: lean the body onto the '
-                  'DEA (the paper) or bring it upright', choices=ACCELERATION_TARGETS),
-    ]
-    for mode, preset in PRESETS.items():
-        size = len(preset['gamma'])
-        for name, (description, low, high) in MODE_PARAMETERS.items():
-            rows.append(Parameter(
-                f'{mode}.{name}', preset[name],
-                f'{mode} mode preset of {name}, loaded by a switch to {mode}: {description}'
-                + (f'; theta_hat is {THETA_HAT_ORDER[mode]}' if 'theta_hat' in name else ''),
-                low=low, high=high, length=size if isinstance(preset[name], list) else None))
-    for name, (description, low, high) in MODE_PARAMETERS.items():
-        lengths = ' (3 elements in torque mode, 4 in acceleration mode)' \
-            if isinstance(PRESETS[DEFAULT_MODE][name], list) else ''
-        rows.append(Parameter(
-            name, PRESETS[DEFAULT_MODE][name], f'active mode: {description}{lengths}',
-            low=low, high=high, default_from=functools.partial(_preset_value, name)))
-    rows += [
-        Parameter('input_timeout', 0.1, 's of node time without a usable inclination before '
-                  'STALE_INPUT (effort 0)', low=0.001, high=60.0),
-        Parameter('enabled', True, 'act on inclinations; false: HOLD with effort 0'),
-        Parameter('forward_command_topic', '', 'also publish the effort there as '
-                  'std_msgs/Float64MultiArray (ros2_control effort controller); empty: off'),
-    ]
-    return rows
-
-
-def build_controller(values, preset=None):
-    """Return the pure controller of the active mode, or of a preset's mode with its values."""
-    mode = preset or values['mode']
-    prefix = f'{preset}.' if preset else ''
-    return make_controller(
-        mode, acceleration_target=values['acceleration_target'],
-        gravity=values['gravity'] if mode == 'acceleration' else None,
-        **{name: values[prefix + name] for name in MODE_PARAMETERS})
-
-
-def check_parameters(values):
-    """Return why the whole parameter set cannot run, or None."""
-    for preset in (None, *PRESETS):
-        try:
-            build_controller(values, preset)
-        except ValueError as error:
-            if preset:
-                return f"parameters '{preset}.*': {error}"
-            return (f"mode '{values['mode']}': {error} (the flat gains are the active mode's; "
-                    f"unset at start-up or on a switch they take the '{values['mode']}.*' "
-                    'preset)')
+def check_forward_topic(values):
+    """Return why forward_command_topic is not a valid topic name, or None."""
     topic = values['forward_command_topic']
     if topic:
         try:
@@ -171,54 +77,39 @@ def check_parameters(values):
     return None
 
 
-def estimate_from(msg):
-    """Return the Estimate of an Inclination message."""
-    return Estimate(msg.status, msg.status_message, msg.theta, msg.theta_dot, msg.theta_ddot,
-                    msg.g_tilde, msg.phi, msg.beta, msg.theta_variance,
-                    msg.theta_dot_variance, msg.g_tilde_variance)
-
-
 class ControllerNode(Node):
     """Answer each usable inclination with an effort; hold effort 0 when that is not possible."""
 
-    def __init__(self, **kwargs):
-        """Declare the parameters and create the endpoints; kwargs go to rclpy's Node."""
-        super().__init__('vdi_controller', namespace='vdi', **kwargs)
-        self._table = ParameterTable(parameter_rows(), check_parameters)
+    def __init__(self, **node_options):
+        """Declare the parameters and create the endpoints; node_options go to rclpy's Node."""
+        super().__init__('vdi_controller', namespace='vdi', **node_options)
+        self._table = ParameterTable(CONTROLLER_SCHEMA, check_forward_topic)
         self._table.declare(self)
         self._applied = dict(self._table.values)
         self._clock = self.get_clock()
         self._controller = build_controller(self._table.values)
-        self._mode_code = MODE_CODES[self._table.values['mode']]
+        self._mode_code = mode_code(self._table.values['mode'])
         self._fallen = False
         self._status = STATUS_HOLD
         self._last_input_ns = None       # node time of the last usable inclination
         self._input_lost = True          # none yet, or none for input_timeout
-        self._throttle = LogThrottle(LOG_PERIOD)
-        self._counts = dict.fromkeys(
-            ('received', 'acted_on', 'invalid', 'unusable', 'stale_events', 'saturated'), 0)
+        self._activity = Activity(self.get_logger(), LOG_PERIOD)
         self._last_rejection = ''
-        self._report_received = 0
-        self._report_rejected = 0
-        self._report_ns = self._clock.now().nanoseconds
 
         self._command = EffortCommand()
         self._state = ControllerState()
         self._forward = Float64MultiArray(data=[0.0])
-        # No QoS event handlers on the per-sample endpoints: each costs an executor pass.
-        quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self._effort_publisher = self.create_publisher(EffortCommand, 'effort', 10,
-                                                       event_callbacks=quiet)
+                                                       event_callbacks=quiet_publisher())
         self._state_publisher = self.create_publisher(ControllerState, 'controller/state', 10,
-                                                      event_callbacks=quiet)
+                                                      event_callbacks=quiet_publisher())
         self._forward_publisher = None
         self._watchdog = None
         self._configure_forward_publisher()
         self._configure_watchdog()
-        # Sensor-data QoS, but 1 s deep at 1 kHz: the default depth of 5 drops under a stall.
         self.create_subscription(
-            Inclination, 'inclination', self._on_inclination, INPUT_QOS,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            Inclination, 'inclination', self._on_inclination, sensor_data_qos(INPUT_DEPTH),
+            event_callbacks=quiet_subscription())
         self.create_service(Trigger, 'controller/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._report)
         self.add_pre_set_parameters_callback(self._load_mode_presets)
@@ -232,9 +123,9 @@ class ControllerNode(Node):
     # Inputs.
 
     def _on_inclination(self, msg):
-        self._counts['received'] += 1
+        self._activity.count('received')
         stamp = msg.header.stamp
-        t = stamp.sec + stamp.nanosec * 1e-9
+        t = to_seconds(stamp)
         if msg.status not in USABLE_INPUT:
             self._controller.update(t, None)    # no adaptation step across the gap
             self._reject('invalid', f'INVALID inclination ignored: {msg.status_message}')
@@ -243,7 +134,7 @@ class ControllerNode(Node):
             self._input_received()
             self._publish(stamp, STATUS_FALLEN if self._fallen else STATUS_HOLD, 0.0)
             return
-        output = self._controller.update(t, estimate_from(msg))
+        output = self._controller.update(t, INCLINATION_FIELDS.from_message(msg))
         if output.status == STATUS_HOLD:
             self._reject('unusable', f'inclination ignored: {output.message}')
             return
@@ -254,15 +145,13 @@ class ControllerNode(Node):
                 f'FALLEN: inclination beyond max_inclination '
                 f"{self._table.values['max_inclination']} rad; effort 0 until controller/reset")
         else:
-            self._counts['acted_on'] += 1
-            self._counts['saturated'] += output.saturated
+            self._activity.count('acted_on')
+            self._activity.count('saturated', output.saturated)
         self._publish(stamp, output.status, output.effort, output)
 
     def _reject(self, kind, text):
-        self._counts[kind] += 1
         self._last_rejection = text
-        if self._throttle.due(kind):
-            self.get_logger().warning(text + self._throttle.suffix)
+        self._activity.count_and_warn(kind, text)
 
     def _input_received(self):
         self._last_input_ns = self._clock.now().nanoseconds
@@ -282,7 +171,7 @@ class ControllerNode(Node):
         if now.nanoseconds - self._last_input_ns <= self._table.values['input_timeout'] * 1e9:
             return
         self._input_lost = True
-        self._counts['stale_events'] += 1
+        self._activity.count('stale_events')
         self.get_logger().warning(
             f"no usable inclination for {self._table.values['input_timeout']} s: effort 0")
         self._restart(now)
@@ -343,14 +232,9 @@ class ControllerNode(Node):
         self._publish(now.to_msg(), status, 0.0)
 
     def _report(self):
-        now_ns = self._clock.now().nanoseconds
-        received = self._counts['received']
-        rejected = self._counts['invalid'] + self._counts['unusable']
-        period = (now_ns - self._report_ns) * 1e-9
-        rate = (received - self._report_received) / period if period > 0.0 else 0.0
-        rejected_now = rejected - self._report_rejected
-        self._report_ns, self._report_received, self._report_rejected = \
-            now_ns, received, rejected
+        period = self._activity.new_period()
+        rate = period.rate('received')
+        rejected_now = period.changes['invalid'] + period.changes['unusable']
         values = self._table.values
         status = self._status
         if status == STATUS_FALLEN:
@@ -367,7 +251,8 @@ class ControllerNode(Node):
         return level, message, {
             'status': STATUS_NAMES[status], 'mode': values['mode'],
             'enabled': values['enabled'], 'input rate (Hz)': f'{rate:.1f}',
-            **self._counts, 'last ignored inclination': self._last_rejection,
+            **{kind: self._activity.counts[kind] for kind in COUNTERS},
+            'last ignored inclination': self._last_rejection,
             'effort': self._command.effort, 'theta_hat': list(self._controller.theta_hat),
         }
 
@@ -394,9 +279,9 @@ class ControllerNode(Node):
         values = self._table.values
         changed = {name for name, value in values.items() if value != self._applied[name]}
         self._applied = dict(values)
-        if changed & set(CONTROLLER_PARAMETERS):
+        if changed & set(LAW_PARAMETERS):
             self._controller = build_controller(values)
-            self._mode_code = MODE_CODES[values['mode']]
+            self._mode_code = mode_code(values['mode'])
             cause = (f"switched to {values['mode']} mode" if 'mode' in changed else
                      f"{', '.join(sorted(changed))} changed")
             self.get_logger().info(

@@ -36,9 +36,10 @@ class Scenario:
 
     base_profile: callable t -> (a_h, a_z) (vdi_sim.profiles.make_profile), None for a base at
     rest. controller: keyword arguments of make_controller (ROS parameter names, e.g. alpha,
-    effort_limit, acceleration_target). estimator: keyword arguments of the estimator besides
-    geometry and gravity. settle_band: half-width of the band for settle_time. steady_after:
-    start of the window of steady_rms, None for the second half of the run.
+    effort_limit, acceleration_target). estimator: keyword arguments of the estimator (geometry
+    and gravity default to the scenario's). settle_band: half-width of the band for
+    settle_time. steady_after: start of the window of steady_rms, None for the second half of
+    the run.
     """
 
     mode: str = 'torque'
@@ -132,8 +133,9 @@ def run_closed_loop(scenario, controller=None):
     sensors = SensorSimulator(scenario.geometry, params.gravity, scenario.rate_hz,
                               scenario.accel_noise_density, scenario.gyro_noise_density,
                               scenario.gyro_bias, scenario.seed)
-    estimator = make_estimator(scenario.estimator_mode, geometry=scenario.geometry,
-                               gravity=params.gravity, **scenario.estimator)
+    # The estimator's own geometry and gravity, where given, as its node would have them.
+    estimator = make_estimator(scenario.estimator_mode, **{
+        'geometry': scenario.geometry, 'gravity': params.gravity, **scenario.estimator})
     if controller is None:
         controller = make_controller(scenario.mode, **scenario.controller)
     else:

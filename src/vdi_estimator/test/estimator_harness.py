@@ -180,10 +180,14 @@ class Bench:
 
     def deliver(self, sample, sources=('front', 'rear', 'gyro'), timeout=10.0):
         """Publish a sample and wait until the node has received it."""
-        received = sum(self.node._received.values()) + len(sources)
+        received = self.received() + len(sources)
         self.publish(sample, sources)
-        self.spin_until(lambda: sum(self.node._received.values()) >= received, timeout,
+        self.spin_until(lambda: self.received() >= received, timeout,
                         f'the node to receive the sample at {sample.t}')
+
+    def received(self):
+        """Return how many input messages the node has received."""
+        return sum(self.node._activity.counts['received', source] for source in TOPICS)
 
     def wait_for_inclination(self, sample, timeout=10.0):
         stamp = sample.stamp()

@@ -19,14 +19,15 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
-from vdi_estimator import estimator_node, make_estimator
+from vdi_estimator import make_estimator
 from vdi_estimator.estimate import (
     MSG_BAD_VARIANCE, MSG_FREE_FALL, MSG_GYRO_STALE, MSG_GYRO_STALE_NO_RATE, MSG_NONFINITE_ACCEL,
     MSG_NONFINITE_GYRO, MSG_OUT_OF_PLANE, STATUS_DEGRADED, STATUS_INVALID, STATUS_OK)
-from vdi_estimator.estimator_node import CDR_LE, PARAMETERS, read_imu
+from vdi_estimator.imu_wire import CDR_LE, imu_values, NotLittleEndianCdr, read_imu
+from vdi_estimator.parameters import ESTIMATOR_SCHEMA
 import yaml
 
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
@@ -565,15 +566,15 @@ def test_config_file_matches_declared_parameters():
     sections = yaml.safe_load(config.read_text())
     configured = {**sections['/**']['ros__parameters'],
                   **sections['/**/vdi_estimator']['ros__parameters']}
-    declared = {row.name: row.default for row in PARAMETERS}
+    declared = {row.name: row.default for row in ESTIMATOR_SCHEMA.rows}
     assert configured == declared
-    for row in PARAMETERS:
+    for row in ESTIMATOR_SCHEMA.rows:
         assert type(configured[row.name]) is type(row.default), row.name
 
 
 def test_declared_defaults_start_the_node(bench_factory):
     bench = bench_factory()
-    for row in PARAMETERS:
+    for row in ESTIMATOR_SCHEMA.rows:
         value = bench.node.get_parameter(row.name).value
         value = list(value) if row.length else value
         assert value == row.default, row.name
@@ -581,7 +582,7 @@ def test_declared_defaults_start_the_node(bench_factory):
 
 
 @pytest.mark.parametrize('frame_id', ['', 'a', 'vdi_front', 'vdi_gyro', 'seven77', 'x' * 21, 'ü'])
-def test_read_imu_gives_every_field_of_the_serialized_message(frame_id, monkeypatch):
+def test_read_imu_gives_every_field_of_the_serialized_message(frame_id):
     rng = np.random.default_rng(len(frame_id))
     msg = Imu()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 1765432109, 987654321
@@ -598,9 +599,10 @@ def test_read_imu_gives_every_field_of_the_serialized_message(frame_id, monkeypa
     assert data[:2] == CDR_LE
     expected = (1765432109, 987654321, frame_id, tuple(values))
     assert read_imu(data) == expected
-    # Any other encapsulation goes through rclpy, with the same result.
-    monkeypatch.setattr(estimator_node, 'CDR_LE', b'--')
-    assert read_imu(data) == expected
+    # What the node reads of a deserialized message (any other encapsulation) is the same.
+    assert imu_values(deserialize_message(data, Imu)) == expected
+    with pytest.raises(NotLittleEndianCdr):
+        read_imu(b'\x00\x00' + data[2:])
 
 
 def test_malformed_data_is_rejected_not_raised(bench_factory):

@@ -9,12 +9,13 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from vdi_msgs.msg import EffortCommand, PendulumState
+from vdi_sim.parameters import SIM_SCHEMA
 from vdi_sim.plant import Plant, PlantParams
 from vdi_sim.profiles import make_profile
 from vdi_sim.sensors import Geometry, SensorSimulator
-from vdi_sim.sim_node import PARAMETERS, SimNode
+from vdi_sim.sim_node import SimNode
 
-DEFAULTS = {row.name: row.default for row in PARAMETERS}
+DEFAULTS = SIM_SCHEMA.defaults()
 # The PendulumState fields that PlantTruth has too (all but header and mode).
 TRUTH_FIELDS = ('beta', 'omega', 'omega_dot', 'theta', 'phi', 'g_tilde', 'base_position',
                 'base_velocity', 'base_acceleration', 'base_vertical_acceleration', 'effort',

@@ -10,7 +10,8 @@ from sim_probe import (DEFAULTS, make_sim, Probe, pure_run, spin_for, spin_until
                        truth_values, vector)
 from vdi_msgs.msg import EffortCommand
 from vdi_msgs.srv import ResetSim
-from vdi_sim.sim_node import DYNAMIC, PARAMETERS, SimNode
+from vdi_sim.parameters import DYNAMIC_PARAMETERS, SIM_SCHEMA
+from vdi_sim.sim_node import SimNode
 import yaml
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'
@@ -28,7 +29,7 @@ def node_parameters(path):
 def test_config_yaml_lists_every_declared_parameter_with_its_default(context, namespace):
     sim = make_sim(context, namespace)
     declared = set(sim.list_parameters([], 0).names) - ROS_PARAMETERS
-    assert declared == {row.name for row in PARAMETERS}
+    assert declared == set(SIM_SCHEMA.names)
     assert node_parameters(CONFIG / 'vdi.yaml') == DEFAULTS == \
         {name: sim.get_parameter(name).value for name in declared}
     sim.destroy_node()
@@ -244,7 +245,7 @@ def test_run_time_parameters(executor, context, namespace):
         result = sim.set_parameters([RosParameter(name, value=value)])[0]
         assert not result.successful and words in result.reason, (name, result.reason)
     assert sim.get_parameter('real_time_factor').value == 1.0
-    assert {row.name for row in PARAMETERS if not row.read_only} == set(DYNAMIC)
+    assert {row.name for row in SIM_SCHEMA.rows if not row.read_only} == set(DYNAMIC_PARAMETERS)
 
     def sim_per_wall_time(duration):
         start = len(probe.truth)

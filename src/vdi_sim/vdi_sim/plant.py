@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import math
 import numbers
 
-ACTUATIONS = ('torque', 'acceleration')
+from vdi_common.actuation import ACTUATIONS
 
 
 def require_finite(name, value):

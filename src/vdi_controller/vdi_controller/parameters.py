@@ -1,0 +1,113 @@
+"""
+The vdi_controller node's parameters and what they build (ROS-free).
+
+`CONTROLLER_SCHEMA` is the one list of the controller's parameters: the node declares it, and
+the harness twin of a ROS run and the analysis tools resolve parameter files against it.
+
+The contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
+effort_limit, max_inclination) are those of the active mode. Each mode also has a preset,
+`torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at start-up a flat parameter that
+is not given takes the start-up mode's preset.
+"""
+
+import functools
+import math
+
+from vdi_common.actuation import ACTUATIONS
+from vdi_common.schema import Parameter, Schema
+from vdi_controller.adaptive import ACCELERATION_TARGETS, make_controller
+from vdi_controller.presets import PRESETS, THETA_HAT_ORDER
+
+DEFAULT_MODE = 'torque'
+# The parameters that differ per mode: (description, low, high).
+MODE_PARAMETERS = {
+    'alpha': ('gain of the filtered error r = de/dt + alpha e, > 0.5', 0.5, 1e4),
+    'k': ('feedback gain on the filtered error r, > 0.5', 0.5, 1e6),
+    'gamma': ('diagonal of the adaptation gain Gamma, in the order of theta_hat', 0.0, 1e9),
+    'theta_hat_initial': ('theta_hat at start, after a mode switch and on controller/reset',
+                          -1e9, 1e9),
+    'theta_hat_min': ('lower projection bound of each theta_hat element (-.inf: none)',
+                      None, None),
+    'theta_hat_max': ('upper projection bound of each theta_hat element (.inf: none)',
+                      None, None),
+    'effort_limit': ('limit of |effort|, > 0: N m in torque mode, N in acceleration mode',
+                     0.0, 1e7),
+    'max_inclination': ('rad, < pi/2: beyond this |theta| (torque mode) or |beta| '
+                        '(acceleration mode) the controller latches FALLEN', 0.0, math.pi / 2),
+}
+# A change of any of these rebuilds the pure controller (the adaptation restarts).
+LAW_PARAMETERS = ('mode', 'acceleration_target', 'gravity', *MODE_PARAMETERS)
+
+
+def _preset_value(name, values):
+    """Return the start-up mode's preset of name (the start-up default of the flat name)."""
+    value = values[f"{values['mode']}.{name}"]
+    return list(value) if isinstance(value, list) else value
+
+
+def _rows():
+    rows = [
+        Parameter('gravity', 9.81, 'g, m/s^2 (acceleration mode regressor)', low=0.1,
+                  high=100.0),
+        Parameter('mode', DEFAULT_MODE, 'effort commanded: torque at the base (N m) or '
+                  'horizontal force on the base (N); a switch loads the mode preset',
+                  choices=ACTUATIONS),
+        Parameter('acceleration_target', 'dea', 'acceleration mode: lean the body onto the '
+                  'DEA (the paper) or bring it upright', choices=ACCELERATION_TARGETS),
+    ]
+    for mode, preset in PRESETS.items():
+        size = len(preset['gamma'])
+        for name, (description, low, high) in MODE_PARAMETERS.items():
+            rows.append(Parameter(
+                f'{mode}.{name}', preset[name],
+                f'{mode} mode preset of {name}, loaded by a switch to {mode}: {description}'
+                + (f'; theta_hat is {THETA_HAT_ORDER[mode]}' if 'theta_hat' in name else ''),
+                low=low, high=high, length=size if isinstance(preset[name], list) else None))
+    for name, (description, low, high) in MODE_PARAMETERS.items():
+        lengths = ' (3 elements in torque mode, 4 in acceleration mode)' \
+            if isinstance(PRESETS[DEFAULT_MODE][name], list) else ''
+        rows.append(Parameter(
+            name, PRESETS[DEFAULT_MODE][name], f'active mode: {description}{lengths}',
+            low=low, high=high, default_from=functools.partial(_preset_value, name)))
+    rows += [
+        Parameter('input_timeout', 0.1, 's of node time without a usable inclination before '
+                  'STALE_INPUT (effort 0)', low=0.001, high=60.0),
+        Parameter('enabled', True, 'act on inclinations; false: HOLD with effort 0'),
+        Parameter('forward_command_topic', '', 'also publish the effort there as '
+                  'std_msgs/Float64MultiArray (ros2_control effort controller); empty: off'),
+    ]
+    return rows
+
+
+def controller_arguments(values, preset=None):
+    """Return (mode, keyword arguments of make_controller) of the active mode or a preset."""
+    mode = preset or values['mode']
+    prefix = f'{preset}.' if preset else ''
+    arguments = {name: values[prefix + name] for name in MODE_PARAMETERS}
+    if mode == 'acceleration':
+        arguments.update(acceleration_target=values['acceleration_target'],
+                         gravity=values['gravity'])
+    return mode, arguments
+
+
+def build_controller(values, preset=None):
+    """Return the pure controller of the active mode, or of a preset's mode with its values."""
+    mode, arguments = controller_arguments(values, preset)
+    return make_controller(mode, **arguments)
+
+
+def check_controller_parameters(values):
+    """Return why the whole parameter set cannot run, or None."""
+    for preset in (None, *PRESETS):
+        try:
+            build_controller(values, preset)
+        except ValueError as error:
+            if preset:
+                return f"parameters '{preset}.*': {error}"
+            return (f"mode '{values['mode']}': {error} (the flat gains are the active mode's; "
+                    f"unset at start-up or on a switch they take the '{values['mode']}.*' "
+                    'preset)')
+    return None
+
+
+CONTROLLER_SCHEMA = Schema(_rows(), check_controller_parameters)

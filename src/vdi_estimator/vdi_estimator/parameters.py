@@ -1,0 +1,98 @@
+"""
+The vdi_estimator node's parameters and what they build (ROS-free).
+
+`ESTIMATOR_SCHEMA` is the one list of the estimator's parameters: the node declares it, and the
+harness twin of a ROS run and the offline tools resolve parameter files against it. The
+builders turn resolved values into the estimator and the synchronizer, the same for all.
+"""
+
+from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
+from vdi_estimator import ESTIMATOR_MODES, make_estimator
+from vdi_estimator.closed_form import CENTRIPETAL_SOURCES
+from vdi_estimator.sync import StampSynchronizer
+
+# The parameters each built object depends on: a change of one of them rebuilds it.
+ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'centripetal_source',
+                  'min_g_tilde', 'gyro_bias', 'accel_bias_front', 'accel_bias_rear')
+SYNC_KEYS = ('sync_tolerance', 'gyro_timeout', 'max_future')
+
+
+def estimator_arguments(values):
+    """Return (mode, keyword arguments of make_estimator) of resolved estimator values."""
+    return values['mode'], {
+        'geometry': (values['sensor_distance'], values['sensor_baseline']),
+        'gravity': values['gravity'], 'centripetal_source': values['centripetal_source'],
+        'min_g_tilde': values['min_g_tilde'], 'gyro_bias': values['gyro_bias'],
+        'accel_bias': (values['accel_bias_front'], values['accel_bias_rear'])}
+
+
+def build_estimator(values):
+    """Return the estimator the values describe (ValueError, ImportError if none)."""
+    mode, arguments = estimator_arguments(values)
+    return make_estimator(mode, **arguments)
+
+
+def build_synchronizer(values):
+    """Return the stamp synchronizer the values describe."""
+    return StampSynchronizer(values['sync_tolerance'], values['gyro_timeout'],
+                             future_tolerance=values['max_future'])
+
+
+def check_estimator_parameters(values):
+    """Return why the estimator cannot run with these values, or None."""
+    try:
+        build_estimator(values)
+        build_synchronizer(values)
+    except ImportError as error:
+        return f"parameter 'mode': '{values['mode']}' is not available ({error})"
+    except ValueError as error:
+        return str(error)
+    return None
+
+
+ESTIMATOR_SCHEMA = Schema([
+    *SHARED_PARAMETERS,
+    Parameter('mode', 'closed_form', 'estimator: closed form (paper) or fused',
+              choices=ESTIMATOR_MODES),
+    Parameter('centripetal_source', 'accelerometers',
+              'where the centripetal term l omega^2 of g_tilde cos(theta) comes from',
+              choices=CENTRIPETAL_SOURCES),
+    Parameter('sync_tolerance', 0.0004, 's: front/rear/gyro stamps that belong to one sample',
+              low=1e-9, high=1.0),
+    Parameter('gyro_timeout', 0.1, 's of sample time without a gyro sample: gyro stale, DEGRADED',
+              low=1e-3, high=60.0),
+    Parameter('min_g_tilde', 2.0, 'm/s^2: below, free fall, INVALID', low=1e-3, high=100.0),
+    Parameter('calibration_duration', 2.0, 's of samples averaged by the calibration services',
+              low=0.01, high=600.0),
+    Parameter('max_future', 1.0,
+              's: a stamp further ahead of the node clock, or of the other inputs, is rejected; '
+              'a jump back further on both accelerometers restarts the synchronizer',
+              low=1e-3, high=3600.0),
+    Parameter('gyro_bias', 0.0, 'rad/s, subtracted from the pitch rate (calibrate_gyro)',
+              low=-1.0, high=1.0),
+    Parameter('accel_bias_front', [0.0, 0.0, 0.0],
+              'm/s^2 [x, y, z], subtracted from imu/front (calibrate_accelerometers)',
+              low=-5.0, high=5.0, length=3),
+    Parameter('accel_bias_rear', [0.0, 0.0, 0.0],
+              'm/s^2 [x, y, z], subtracted from imu/rear (calibrate_accelerometers)',
+              low=-5.0, high=5.0, length=3),
+    Parameter('accel_noise_variance', 1.23e-4,
+              '(m/s^2)^2 per axis, used when a message gives no covariance (ADXL213 at 100 Hz)',
+              low=0.0, high=1e3),
+    Parameter('gyro_noise_variance', 3.43e-6,
+              '(rad/s)^2, used when a message gives no covariance (ADXRS450 at 100 Hz)',
+              low=0.0, high=1e3),
+    Parameter('rest_gyro_tolerance', 0.005,
+              'rad/s: gyro std allowed above its noise while calibrating at rest',
+              low=0.0, high=10.0),
+    Parameter('rest_accel_tolerance', 0.05,
+              'm/s^2: accelerometer std allowed above its noise while calibrating at rest',
+              low=0.0, high=100.0),
+    Parameter('front_frame_id', 'vdi_front', 'frame_id expected on imu/front'),
+    Parameter('rear_frame_id', 'vdi_rear', 'frame_id expected on imu/rear'),
+    Parameter('gyro_frame_id', 'vdi_gyro', 'frame_id expected on gyro'),
+    Parameter('body_frame_id', 'vdi_body', 'frame_id of the inclination'),
+    Parameter('queue_depth', 1000,
+              'depth of the input subscriptions and the inclination publisher (bursts, stalls)',
+              low=1, high=100000, read_only=True),
+], check_estimator_parameters)
