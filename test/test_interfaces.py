@@ -1,8 +1,19 @@
-"""The generated vdi_msgs classes match the contract of ros-api.md field by field."""
+"""
+The generated vdi_msgs classes match the contract of ros-api.md field by field, and the pure
+modules' codes and dataclasses match the messages (each is defined once, and tested here).
+"""
+
+from dataclasses import fields
 
 import pytest
+from vdi_common import actuation
+from vdi_controller import adaptive
+from vdi_controller.controller_node import CONTROL_FIELDS
+from vdi_estimator import estimate
+from vdi_estimator.inclination import INCLINATION_FIELDS
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, PendulumState
 from vdi_msgs.srv import ResetSim
+from vdi_sim.sim_node import TRUTH_FIELDS
 
 # Written from ros-api.md: a change of the contract must change this file too.
 HEADER = {'header': 'std_msgs/Header'}
@@ -53,3 +64,52 @@ def test_constants(message_type):
         isinstance(getattr(message_type, name), int)
     }
     assert declared == CONSTANTS[message_type]
+
+
+# (message type, the module that defines its codes for the pure code, the names there)
+PURE_CODES = [
+    (Inclination, estimate, ('STATUS_OK', 'STATUS_DEGRADED', 'STATUS_INVALID')),
+    (ControllerState, adaptive, ('STATUS_ACTIVE', 'STATUS_HOLD', 'STATUS_STALE_INPUT',
+                                 'STATUS_FALLEN')),
+    (EffortCommand, actuation, ('MODE_TORQUE', 'MODE_ACCELERATION')),
+]
+
+
+@pytest.mark.parametrize('message_type,module,names', PURE_CODES,
+                         ids=lambda v: getattr(v, '__name__', ''))
+def test_pure_codes_equal_the_message_constants(message_type, module, names):
+    assert {name: getattr(module, name) for name in names} == \
+        {name: getattr(message_type, name) for name in names}
+
+
+def test_actuation_names_map_to_the_effort_modes():
+    assert actuation.mode_code('torque') == EffortCommand.MODE_TORQUE
+    assert actuation.mode_code('acceleration') == EffortCommand.MODE_ACCELERATION
+    assert [actuation.actuation_name(code) for code in range(2)] == list(actuation.ACTUATIONS)
+    with pytest.raises(ValueError):
+        actuation.mode_code('hover')
+
+
+# Each conversion covers every message field but those its node fills itself.
+CONVERSIONS = [
+    (INCLINATION_FIELDS, Inclination, {'header'}),
+    (CONTROL_FIELDS, ControllerState, {'header', 'mode'}),
+    (TRUTH_FIELDS, PendulumState, {'header', 'mode'}),
+]
+
+
+@pytest.mark.parametrize('field_map,message_type,filled_by_node', CONVERSIONS,
+                         ids=lambda v: getattr(v, '__name__', ''))
+def test_conversions_cover_every_message_field(field_map, message_type, filled_by_node):
+    converted = {target for _, target in field_map.pairs}
+    assert converted | filled_by_node == set(message_type.get_fields_and_field_types())
+    assert not converted & filled_by_node
+
+
+def test_inclination_round_trip_keeps_every_estimate_field():
+    names = [f.name for f in fields(estimate.Estimate)]
+    value = estimate.Estimate(**{name: float(i) for i, name in enumerate(names)} | {
+        'status': estimate.STATUS_DEGRADED, 'message': 'gyro stale'})
+    msg = INCLINATION_FIELDS.to_message(value, Inclination())
+    assert msg.status_message == 'gyro stale'
+    assert INCLINATION_FIELDS.from_message(msg) == value

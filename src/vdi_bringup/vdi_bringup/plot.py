@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 import numpy as np
 
 from vdi_bringup.runs import load_run, run_summary, SETTLE_BAND
+from vdi_common.actuation import MODE_ACCELERATION
 
 TRUTH_STYLE = {'linestyle': '-', 'linewidth': 1.2}
 ESTIMATE_STYLE = {'linestyle': ':', 'linewidth': 1.0}
@@ -73,7 +74,8 @@ def effort_figure(runs, colors):
         if series is not None:
             ax.plot(series['t'], series['effort'], color=color, label=run.name, **TRUTH_STYLE)
     units = sorted({r.effort_unit for r in runs_with})
-    name = 'base force' if runs_with[0].mode == 1 and len(units) == 1 else 'effort'
+    accelerating = runs_with[0].mode == MODE_ACCELERATION
+    name = 'base force' if accelerating and len(units) == 1 else 'effort'
     ax.set_ylabel(f'{name} ({", ".join(units)})')
     if len(runs) > 1:
         ax.legend(loc='best', fontsize='small')

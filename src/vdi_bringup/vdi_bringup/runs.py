@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from vdi_bringup.bag import bag_topics, read_messages
+from vdi_common.actuation import EFFORT_UNITS
+from vdi_controller.adaptive import STATUS_FALLEN
 from vdi_controller.harness import settle_time
 
 SETTLE_BAND = math.radians(0.5)
@@ -32,9 +34,6 @@ SERIES = {
     'effort': ('vdi_msgs/msg/EffortCommand', ('mode', 'effort')),
     'control': ('vdi_msgs/msg/ControllerState', ('status', 'mode', 'effort', 'saturated')),
 }
-MODE_ACCELERATION = 1          # EffortCommand.MODE_ACCELERATION
-CONTROL_FALLEN = 3             # ControllerState.STATUS_FALLEN
-EFFORT_UNITS = {0: 'N m', 1: 'N'}
 
 
 @dataclass(eq=False)
@@ -163,6 +162,6 @@ def run_summary(run, band=SETTLE_BAND, steady_after=None):
     angle = run[source]
     effort = next((run[k]['effort'] for k in ('effort', 'truth', 'control') if k in run), [])
     fell = ('truth' in run and bool(run['truth']['fallen'].any())) or \
-        ('control' in run and bool((run['control']['status'] == CONTROL_FALLEN).any()))
+        ('control' in run and bool((run['control']['status'] == STATUS_FALLEN).any()))
     return summarize(run.name, angle['t'], angle['theta'], effort, fell, band, steady_after,
                      angle_source=source, effort_unit=run.effort_unit)

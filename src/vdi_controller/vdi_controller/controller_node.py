@@ -44,12 +44,13 @@ from std_srvs.srv import Trigger
 from vdi_common.activity import Activity
 from vdi_common.actuation import mode_code
 from vdi_common.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
+from vdi_common.messages import FieldMap
 from vdi_common.node_main import run_node
 from vdi_common.parameters import ParameterTable
 from vdi_common.qos import quiet_publisher, quiet_subscription, sensor_data_qos
 from vdi_common.stamps import to_seconds
-from vdi_controller.adaptive import STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD
-from vdi_controller.adaptive import STATUS_STALE_INPUT
+from vdi_controller.adaptive import ControlOutput, STATUS_ACTIVE, STATUS_FALLEN
+from vdi_controller.adaptive import STATUS_HOLD, STATUS_STALE_INPUT
 from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA, LAW_PARAMETERS
 from vdi_controller.parameters import MODE_PARAMETERS
 from vdi_controller.presets import PRESETS
@@ -63,6 +64,9 @@ STATUS_NAMES = {STATUS_ACTIVE: 'ACTIVE', STATUS_HOLD: 'HOLD',
                 STATUS_STALE_INPUT: 'STALE_INPUT', STATUS_FALLEN: 'FALLEN'}
 USABLE_INPUT = (STATUS_OK, STATUS_DEGRADED)
 LOG_PERIOD = 2.0   # s between two logs of the same kind
+# ControlOutput -> vdi_msgs/ControllerState (the message has no text; header and mode are
+# the node's).
+CONTROL_FIELDS = FieldMap(ControlOutput, skip=('message',))
 COUNTERS = ('received', 'acted_on', 'invalid', 'unusable', 'stale_events', 'saturated')
 
 
@@ -132,7 +136,7 @@ class ControllerNode(Node):
             return
         if self._fallen or not self._table.values['enabled']:
             self._input_received()
-            self._publish(stamp, STATUS_FALLEN if self._fallen else STATUS_HOLD, 0.0)
+            self._publish(stamp, self._zero_effort(STATUS_FALLEN if self._fallen else STATUS_HOLD))
             return
         output = self._controller.update(t, INCLINATION_FIELDS.from_message(msg))
         if output.status == STATUS_HOLD:
@@ -147,7 +151,7 @@ class ControllerNode(Node):
         else:
             self._activity.count('acted_on')
             self._activity.count('saturated', output.saturated)
-        self._publish(stamp, output.status, output.effort, output)
+        self._publish(stamp, output)
 
     def _reject(self, kind, text):
         self._last_rejection = text
@@ -190,34 +194,26 @@ class ControllerNode(Node):
 
     # Outputs.
 
-    def _publish(self, stamp, status, effort, output=None):
-        """Publish effort, its forward copy and the state; output None: law not evaluated."""
-        self._status = status
+    def _publish(self, stamp, output):
+        """Publish the effort of a ControlOutput, its forward copy and the state."""
+        self._status = output.status
         command = self._command
         command.header.stamp = stamp
         command.mode = self._mode_code
-        command.effort = effort
+        command.effort = output.effort
         self._effort_publisher.publish(command)
         if self._forward_publisher is not None:
-            self._forward.data[0] = effort
+            self._forward.data[0] = output.effort
             self._forward_publisher.publish(self._forward)
-        state = self._state
+        state = CONTROL_FIELDS.to_message(output, self._state)
         state.header.stamp = stamp
-        state.status = status
         state.mode = self._mode_code
-        state.effort = effort
-        if output is None:
-            state.error = state.filtered_error = math.nan
-            state.theta_hat = self._controller.theta_hat
-            state.effort_unsaturated = effort
-            state.saturated = False
-        else:
-            state.error = output.error
-            state.filtered_error = output.filtered_error
-            state.theta_hat = output.theta_hat
-            state.effort_unsaturated = output.effort_unsaturated
-            state.saturated = output.saturated
         self._state_publisher.publish(state)
+
+    def _zero_effort(self, status):
+        """Return the output of a sample the law was not evaluated on: effort 0, no error."""
+        return ControlOutput(0.0, 0.0, False, math.nan, math.nan, self._controller.theta_hat,
+                             status)
 
     def _restart(self, now):
         """Publish effort 0 at once with the status that holds until the next inclination."""
@@ -229,7 +225,7 @@ class ControllerNode(Node):
             status = STATUS_STALE_INPUT
         else:
             status = STATUS_HOLD
-        self._publish(now.to_msg(), status, 0.0)
+        self._publish(now.to_msg(), self._zero_effort(status))
 
     def _report(self):
         period = self._activity.new_period()

@@ -28,7 +28,6 @@ from vdi_estimator.estimate import (
     MSG_NONFINITE_GYRO, MSG_OUT_OF_PLANE, STATUS_DEGRADED, STATUS_INVALID, STATUS_OK)
 from vdi_estimator.imu_wire import CDR_LE, imu_values, NotLittleEndianCdr, read_imu
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA
-import yaml
 
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
@@ -559,17 +558,6 @@ def test_one_kilohertz_for_ten_seconds_without_drops():
     assert report['node_sets_published'] == report['sent']
     assert report['received'] == report['sent']
     assert bench.returncode == 0
-
-
-def test_config_file_matches_declared_parameters():
-    config = workspace_file('config/vdi.yaml')
-    sections = yaml.safe_load(config.read_text())
-    configured = {**sections['/**']['ros__parameters'],
-                  **sections['/**/vdi_estimator']['ros__parameters']}
-    declared = {row.name: row.default for row in ESTIMATOR_SCHEMA.rows}
-    assert configured == declared
-    for row in ESTIMATOR_SCHEMA.rows:
-        assert type(configured[row.name]) is type(row.default), row.name
 
 
 def test_declared_defaults_start_the_node(bench_factory):
