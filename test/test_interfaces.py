@@ -1,6 +1,8 @@
 """
-The generated vdi_msgs classes match the contract of ros-api.md field by field, and the pure
-modules' codes and dataclasses match the messages (each is defined once, and tested here).
+The generated vdi_msgs classes match the contract of ros-api.md field by field.
+
+The pure modules' codes and dataclasses match the messages too: each is defined once, here it
+is tested against vdi_msgs.
 """
 
 from dataclasses import fields

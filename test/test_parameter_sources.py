@@ -1,6 +1,8 @@
 """
-Each default exists once: the nodes declare their schema, config/vdi.yaml repeats it exactly,
-and the ROS-free resolution of a parameter file (the harness twin's) gives what rcl gives.
+Each default exists once, in the schemas of the pure modules.
+
+The nodes declare their schema, config/vdi.yaml repeats it exactly, and the ROS-free resolution
+of a parameter file (the harness twin's) gives what rcl gives.
 
 Every node is created in-process on a private domain with config/vdi.yaml as its parameter
 file (rcl applies it), and its declared values and built objects are compared with the schema
