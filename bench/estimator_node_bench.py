@@ -18,7 +18,6 @@ import argparse
 import json
 import math
 import os
-import pathlib
 import random
 import signal
 import subprocess
@@ -26,7 +25,6 @@ import sys
 import tempfile
 import time
 
-from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
@@ -35,7 +33,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
-from vdi_common.testing import stop_process
+from vdi_common.testing import cpu_seconds, executable_path, spin_until, stop_process
 from vdi_msgs.msg import Inclination
 
 GRAVITY = 9.81
@@ -126,16 +124,7 @@ class Client:
             publisher.publish(msg)
 
     def spin_until(self, condition, timeout):
-        deadline = time.monotonic() + timeout
-        while not condition() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
-
-
-def cpu_seconds(pid):
-    """Return user + system CPU seconds of a process (Linux /proc)."""
-    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+        return spin_until(self.executor, condition, timeout)
 
 
 def run(args):
@@ -146,8 +135,7 @@ def run(args):
     if not args.attach:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        executable = pathlib.Path(get_package_prefix('vdi_estimator'), 'lib', 'vdi_estimator',
-                                  'estimator_node')
+        executable = executable_path('vdi_estimator', 'estimator_node')
         log = tempfile.NamedTemporaryFile('w+', prefix='estimator_bench_', suffix='.log',
                                           delete=False)
         node = subprocess.Popen(

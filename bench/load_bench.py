@@ -22,21 +22,18 @@ import sys
 import tempfile
 import time
 
-from ament_index_python.packages import get_package_prefix
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from vdi_common.testing import stop_process
+from vdi_common.testing import cpu_seconds, node_command, stop_process
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
-import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'vdi.yaml'
 NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
          ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
          ('vdi_controller', 'controller_node', 'vdi_controller')]
-CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 POLL_S = 0.005
 
 
@@ -96,23 +93,11 @@ class Monitor(Node):
         self.effort_latency[stamp] = info['received_timestamp'] - stamp
 
 
-def cpu_seconds(pid):
-    """Return user + system CPU seconds of a process and its threads."""
-    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-
-
 def start_nodes(env, overrides, log_dir, run):
     processes = []
     for package, executable, name in NODES:
-        path = pathlib.Path(get_package_prefix(package), 'lib', package, executable)
-        args = [str(path), '--ros-args', '--params-file', str(CONFIG)]
-        if executable in overrides:
-            # A file after vdi.yaml, not -p: a node's entry in a file beats a -p override.
-            override = pathlib.Path(log_dir, f'{run}-{name}-overrides.yaml')
-            override.write_text(yaml.safe_dump(
-                {f'/**/{name}': {'ros__parameters': overrides[executable]}}))
-            args += ['--params-file', str(override)]
+        args = node_command(package, executable, name, [CONFIG], overrides.get(executable),
+                            directory=log_dir)
         log = open(pathlib.Path(log_dir, f'{run}-{executable}.log'), 'w')
         processes.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
                                           start_new_session=True))

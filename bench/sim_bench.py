@@ -22,7 +22,6 @@ import subprocess
 import sys
 import time
 
-from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.context import Context
@@ -30,7 +29,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
-from vdi_common.testing import stop_process
+from vdi_common.testing import cpu_seconds, executable_path, spin_until, stop_process
 from vdi_msgs.msg import EffortCommand, PendulumState
 
 NANOSECONDS = 1_000_000_000
@@ -43,26 +42,12 @@ def stamp_ns(msg):
 
 def start_sim(domain, namespace, parameters):
     """Start sim_node with these parameters (name -> value string); return the Popen."""
-    args = [f"{get_package_prefix('vdi_sim')}/lib/vdi_sim/sim_node", '--ros-args',
+    args = [str(executable_path('vdi_sim', 'sim_node')), '--ros-args',
             '-r', f'__ns:={namespace}']
     for name, value in parameters.items():
         args += ['-p', f'{name}:={value}']
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, start_new_session=True)
-
-
-def cpu_seconds(pid):
-    """Return the user + system CPU time of a process in s (Linux /proc)."""
-    with open(f'/proc/{pid}/stat') as stat:
-        fields = stat.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
-def spin_until(executor, predicate, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and not predicate():
-        executor.spin_once(timeout_sec=0.05)
-    return predicate()
 
 
 def bench_lockstep(context, domain, namespace, steps, rate_hz):

@@ -1,7 +1,5 @@
 """Fixtures of the system tests: a private ROS domain per test and processes stopped by PID."""
 
-import pathlib
-
 import pytest
 from vdi_common.testing import ChildProcess, private_domain, ros_environment
 
@@ -27,12 +25,6 @@ def processes(tmp_path, ros_env):
     yield start
     for process in started:
         process.kill()
-
-
-def executable_path(package, executable):
-    """Return where 'ros2 run' finds an executable of a package."""
-    from ament_index_python.packages import get_package_prefix
-    return pathlib.Path(get_package_prefix(package), 'lib', package, executable)
 
 
 @pytest.fixture

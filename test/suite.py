@@ -6,13 +6,10 @@ thread: it records topics, publishes, calls services and sets parameters (ros2cl
 installed here, so the tests do what `ros2 topic`, `ros2 service` and `ros2 param` would).
 """
 
-import os
 import pathlib
-import tempfile
 import threading
 import time
 
-from conftest import executable_path
 from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.context import Context
@@ -20,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-import yaml
+from vdi_common import testing
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'vdi.yaml'
@@ -35,15 +32,8 @@ EXECUTABLES = {   # role: (package, executable, node name)
 def node_command(role, parameters=None, namespace='/vdi', directory=None):
     """Return the command line of a vdi node: config/vdi.yaml, then overrides in directory."""
     package, executable, name = EXECUTABLES[role]
-    command = [str(executable_path(package, executable)), '--ros-args',
-               '--params-file', str(CONFIG), '-r', f'__ns:={namespace}']
-    if parameters:
-        # A file after vdi.yaml, not -p: rcl lets a node's entry in a file beat a -p override.
-        handle, path = tempfile.mkstemp(prefix=f'{name}-', suffix='.yaml', dir=directory)
-        with os.fdopen(handle, 'w') as overrides:
-            yaml.safe_dump({f'/**/{name}': {'ros__parameters': dict(parameters)}}, overrides)
-        command += ['--params-file', path]
-    return command
+    return testing.node_command(package, executable, name, [CONFIG], parameters, namespace,
+                                directory)
 
 
 def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'estimator',

@@ -6,9 +6,9 @@ import pathlib
 import subprocess
 import time
 
-from conftest import executable_path
 from netns import UplinkHost
 import pytest
+from vdi_common.testing import executable_path
 
 VDI = pathlib.Path(__file__).resolve().parents[1] / 'vdi'
 NODES = [('vdi_sim', 'sim_node'), ('vdi_estimator', 'estimator_node'),

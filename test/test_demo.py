@@ -8,12 +8,12 @@ against its own ground truth and against an independent harness run of the same 
 import math
 import subprocess
 
-from conftest import executable_path
 import numpy as np
 from suite import ROOT
 from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.runs import load_run
 from vdi_bringup.system import load_system
+from vdi_common.testing import executable_path
 from vdi_controller.harness import run_closed_loop
 
 ANGLE_DEG, DURATION = 10.0, 6.0

@@ -5,11 +5,11 @@ import subprocess
 import threading
 import time
 
-from conftest import executable_path
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
+from vdi_common.testing import executable_path
 from vdi_msgs.msg import EffortCommand
 
 NODES = [

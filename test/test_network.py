@@ -16,12 +16,12 @@ import os
 import signal
 import time
 
-from conftest import executable_path
 from netns import BridgedHosts
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from suite import node_command
+from vdi_common.testing import executable_path
 
 ROLES = ['sim', 'estimator', 'controller']
 SIM = {'rate_hz': 100.0, 'real_time_factor': 1.0, 'lockstep': False, 'initial_beta': 0.05}

@@ -9,6 +9,7 @@ file (rcl applies it), and its declared values and built objects are compared wi
 and the pure builders applied to the same file.
 """
 
+import contextlib
 import math
 
 import numpy as np
@@ -17,7 +18,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from suite import CONFIG
-from vdi_bringup.reference import node_parameters
+from vdi_bringup.reference import flatten_parameters, node_parameters
 from vdi_common.testing import private_domain
 from vdi_controller.controller_node import ControllerNode
 from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA
@@ -48,9 +49,8 @@ def context():
 @pytest.fixture(params=NODES)
 def node(request, context):
     node_class, schema = NODES[request.param]
-    node = node_class(context=context, cli_args=['--ros-args', '--params-file', str(CONFIG)])
-    yield node, schema
-    node.destroy_node()
+    with started(node_class, context) as node:
+        yield node, schema
 
 
 def plain(value):
@@ -74,21 +74,11 @@ def test_config_file_repeats_every_default_exactly(name):
     shared = sections['/**']['ros__parameters']
     section = sections[f'/**/{name}']['ros__parameters']
     flat = {**{key: value for key, value in shared.items() if key in schema.by_name},
-            **_flatten(section)}
+            **flatten_parameters(section)}
     defaults = schema.defaults()
     assert flat == defaults
     for row in schema.rows:
         assert type(flat[row.name]) is type(defaults[row.name]), row.name
-
-
-def _flatten(mapping, prefix=''):
-    flat = {}
-    for key, value in mapping.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            flat[prefix + key] = value
-    return flat
 
 
 def test_controller_presets_are_the_preset_table():
@@ -98,13 +88,22 @@ def test_controller_presets_are_the_preset_table():
     assert {name: defaults[name] for name in PRESETS['torque']} == PRESETS['torque']
 
 
+@contextlib.contextmanager
+def started(node_class, context, **node_options):
+    """Yield a node of node_class with config/vdi.yaml, destroyed afterwards."""
+    node = node_class(context=context, cli_args=['--ros-args', '--params-file', str(CONFIG)],
+                      **node_options)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+
+
 def test_nodes_build_what_the_builders_build(context):
     values = {name: NODES[name][1].resolve(node_parameters([CONFIG], f'/vdi/{name}'))
               for name in NODES}
     # Paused, or it would publish (and draw the noise of) sample 0 at once.
-    sim = SimNode(context=context, cli_args=['--ros-args', '--params-file', str(CONFIG)],
-                  parameter_overrides=[Parameter('paused', value=True)])
-    try:
+    with started(SimNode, context, parameter_overrides=[Parameter('paused', value=True)]) as sim:
         plant, sensors = build_plant(values['vdi_sim']), build_sensors(values['vdi_sim'])
         assert sim._plant.params == plant.params
         assert sim._plant.truth(0.0) == plant.truth(0.0)
@@ -112,28 +111,17 @@ def test_nodes_build_what_the_builders_build(context):
         for _ in range(3):
             a, b = sim._sensors.sample(plant.truth(0.0)), sensors.sample(plant.truth(0.0))
             assert np.array_equal(a.front, b.front) and np.array_equal(a.gyro, b.gyro)
-    finally:
-        sim.destroy_node()
-    estimator = EstimatorNode(context=context,
-                              cli_args=['--ros-args', '--params-file', str(CONFIG)])
-    try:
+    with started(EstimatorNode, context) as estimator:
         built = build_estimator(values['vdi_estimator'])
         assert type(estimator._estimator) is type(built)
         reading = ([0.3, 0.0, 9.7], [0.31, 0.0, 9.69], 0.02, 1.2e-4, 3.4e-6)
         for t in (0.0, 0.01, 0.02):
             assert estimator._estimator.update(t, *reading) == built.update(t, *reading)
-    finally:
-        estimator.destroy_node()
-    controller = ControllerNode(context=context,
-                                cli_args=['--ros-args', '--params-file', str(CONFIG)])
-    try:
+    with started(ControllerNode, context) as controller:
         built = build_controller(values['vdi_controller'])
-        for attribute in ('alpha', 'k', 'effort_limit', 'max_inclination'):
-            assert getattr(controller._controller, attribute) == getattr(built, attribute)
-        for attribute in ('gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max'):
-            assert np.array_equal(getattr(controller._controller, attribute),
-                                  getattr(built, attribute))
         assert type(controller._controller) is type(built)
+        for attribute in ('alpha', 'k', 'effort_limit', 'max_inclination', 'gamma',
+                          'theta_hat_initial', 'theta_hat_min', 'theta_hat_max'):
+            assert np.array_equal(getattr(controller._controller, attribute),
+                                  getattr(built, attribute)), attribute
         assert math.isfinite(built.effort_limit)
-    finally:
-        controller.destroy_node()

@@ -1,9 +1,9 @@
 """The recorder loses nothing at 1 kHz: every sample between the first and last is in the bag."""
 
-from conftest import executable_path
 import numpy as np
 from rosbags.highlevel import AnyReader
 from suite import start_suite
+from vdi_common.testing import executable_path
 
 RATE_HZ = 1000.0
 TOPICS = ['/vdi/imu/front', '/vdi/imu/rear', '/vdi/gyro', '/vdi/truth']

@@ -19,11 +19,12 @@ from vdi_sim.parameters import base_profile, plant_params, sensor_geometry, SIM_
 import yaml
 
 
-def _flatten(mapping, prefix=''):
+def flatten_parameters(mapping, prefix=''):
+    """Return a ros__parameters mapping with nested mappings as dotted names."""
     flat = {}
     for key, value in mapping.items():
         if isinstance(value, dict):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
+            flat.update(flatten_parameters(value, f'{prefix}{key}.'))
         else:
             flat[f'{prefix}{key}'] = value
     return flat
@@ -46,7 +47,7 @@ def node_parameters(files, node, overrides=None):
         # Within a file a wildcard entry applies before the node's own entry.
         for pattern in sorted(document, key=lambda p: '*' not in p):
             if _matches(pattern, node):
-                values.update(_flatten(document[pattern].get('ros__parameters', {})))
+                values.update(flatten_parameters(document[pattern].get('ros__parameters', {})))
     values.update(overrides or {})
     return values
 

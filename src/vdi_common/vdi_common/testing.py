@@ -5,6 +5,8 @@ Test support shared by the vdi packages' tests and the system tests (no rclpy).
 in one directory, and that no test used in the last DOMAIN_REST seconds: a killed node's
 endpoints stay in the graph for the DDS lease, and a test must not see another's ghosts.
 `ChildProcess` runs a program with its output in a file, bounded in time and stopped by PID.
+`node_command` is the command line of a node as `ros2 run` would start it, with parameter files
+and overrides; `spin_until` and `cpu_seconds` serve the tests and the benchmarks alike.
 """
 
 import contextlib
@@ -16,6 +18,8 @@ import signal
 import subprocess
 import tempfile
 import time
+
+import yaml
 
 DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir(), 'vdi-test-domains')
 # Fast DDS accepts domain ids up to 232; the low range is left to users.
@@ -117,3 +121,44 @@ class ChildProcess:
         """Stop it if it still runs: SIGINT, then SIGKILL to its process group."""
         stop_process(self.popen)
         self._log.close()
+
+
+def executable_path(package, executable):
+    """Return where 'ros2 run' finds an executable of a package."""
+    from ament_index_python.packages import get_package_prefix
+    return pathlib.Path(get_package_prefix(package), 'lib', package, executable)
+
+
+def node_command(package, executable, node_name, parameter_files=(), overrides=None,
+                 namespace=None, directory=None):
+    """
+    Return the command line of a node: its parameter files in order, then the overrides.
+
+    The overrides (name -> value) go into a file written in directory, after the others, keyed
+    /**/node_name: not -p, since rcl lets a node's entry in a file beat a -p override.
+    """
+    command = [str(executable_path(package, executable)), '--ros-args']
+    for path in parameter_files:
+        command += ['--params-file', str(path)]
+    if namespace:
+        command += ['-r', f'__ns:={namespace}']
+    if overrides:
+        handle, path = tempfile.mkstemp(prefix=f'{node_name}-', suffix='.yaml', dir=directory)
+        with os.fdopen(handle, 'w') as stream:
+            yaml.safe_dump({f'/**/{node_name}': {'ros__parameters': dict(overrides)}}, stream)
+        command += ['--params-file', path]
+    return command
+
+
+def spin_until(executor, predicate, timeout, period=0.01):
+    """Spin executor until predicate() is true or timeout s passed; return predicate()."""
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=period)
+    return predicate()
+
+
+def cpu_seconds(pid):
+    """Return the user + system CPU seconds of a process and its threads (Linux /proc)."""
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
