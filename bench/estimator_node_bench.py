@@ -33,7 +33,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
-from vdi_common.testing import cpu_seconds, executable_path, spin_until, stop_process
+from vdi_common.spin import spin_until
+from vdi_common.testing import cpu_seconds, executable_path, stop_process
 from vdi_msgs.msg import Inclination
 
 GRAVITY = 9.81

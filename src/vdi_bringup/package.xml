@@ -20,13 +20,14 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- rosbags (bags in MCAP) has no rosdep key: it is pinned in requirements/tools.txt. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>rcl_interfaces</test_depend>
-  <test_depend>vdi_common</test_depend>
+  <exec_depend>vdi_common</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

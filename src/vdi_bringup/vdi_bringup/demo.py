@@ -30,12 +30,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
+from tqdm import tqdm
 from vdi_bringup.bringup import Supervisor
 from vdi_bringup.plot import write_figures
 from vdi_bringup.record import DEFAULT_QUEUE, Recorder
 from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.runs import load_run, summarize
 from vdi_bringup.system import load_system
+from vdi_common.spin import spin_until
 from vdi_controller.harness import run_closed_loop
 
 MODES = {
@@ -91,16 +93,6 @@ class DemoWatch(Node):
         return self._set_parameters.call_async(request)
 
 
-def spin_until(executor, condition, timeout):
-    """Spin until condition() is true; return False after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return True
-
-
 def record_options(bag):
     """Return the options of `record` that subscribe to the demo's topics from the start."""
     return argparse.Namespace(all=False, topics=[], types=list(RECORDED.items()),
@@ -132,17 +124,17 @@ def run_through_ros(system, bag, duration, label, log):
                 print(f'{label}: could not unpause the sim (log: {log.name})')
                 return False
             deadline = time.monotonic() + WALL_TIMEOUT_FACTOR * duration
-            shown = -1.0
-            while watch.now < duration:
-                executor.spin_once(timeout_sec=0.1)
-                if watch.now - shown >= 0.5:
-                    shown = watch.now
-                    print(f'\r{label}: simulated {shown:5.1f} / {duration:g} s', end='',
-                          flush=True)
-                if supervisor.poll() is not None or time.monotonic() > deadline:
-                    print(f'\n{label}: stopped early (log: {log.name})')
-                    return False
-            print(f'\r{label}: simulated {duration:g} s, done')
+            # A bar on a terminal only: in a pipe or a log it would be noise.
+            with tqdm(total=duration, desc=label, unit='sim s', leave=False,
+                      bar_format='{desc}: {n:.1f}/{total:g} {unit} [{elapsed}<{remaining}]',
+                      disable=None) as progress:
+                while watch.now < duration:
+                    executor.spin_once(timeout_sec=0.1)
+                    progress.update(min(watch.now, duration) - progress.n)
+                    if supervisor.poll() is not None or time.monotonic() > deadline:
+                        print(f'{label}: stopped early (log: {log.name})')
+                        return False
+            print(f'{label}: simulated {duration:g} s, done')
         # Alone in an executor, so that only the bag's own callbacks count as traffic.
         executor.remove_node(recorder)
         draining = SingleThreadedExecutor(context=context)

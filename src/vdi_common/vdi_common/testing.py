@@ -6,7 +6,7 @@ in one directory, and that no test used in the last DOMAIN_REST seconds: a kille
 endpoints stay in the graph for the DDS lease, and a test must not see another's ghosts.
 `ChildProcess` runs a program with its output in a file, bounded in time and stopped by PID.
 `node_command` is the command line of a node as `ros2 run` would start it, with parameter files
-and overrides; `spin_until` and `cpu_seconds` serve the tests and the benchmarks alike.
+and overrides; `cpu_seconds` serves the tests and the benchmarks alike.
 """
 
 import contextlib
@@ -148,14 +148,6 @@ def node_command(package, executable, node_name, parameter_files=(), overrides=N
             yaml.safe_dump({f'/**/{node_name}': {'ros__parameters': dict(overrides)}}, stream)
         command += ['--params-file', path]
     return command
-
-
-def spin_until(executor, predicate, timeout, period=0.01):
-    """Spin executor until predicate() is true or timeout s passed; return predicate()."""
-    deadline = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=period)
-    return predicate()
 
 
 def cpu_seconds(pid):

@@ -13,9 +13,9 @@ from dataclasses import replace
 import math
 import os
 import sys
-import time
 
 import numpy as np
+from tqdm import tqdm
 
 from vdi_controller.adaptive import MODES
 from vdi_controller.adaptive import true_parameters
@@ -98,28 +98,6 @@ def largest_recoverable(scenario, low, high, step, resolution):
     return good
 
 
-class ProgressBar:
-    """Plain-text progress bar on a stream: done/total, elapsed and remaining time."""
-
-    def __init__(self, total, stream=sys.stderr, width=30):
-        self.total, self.stream, self.width = total, stream, width
-        self.start = time.monotonic()
-        self.done = 0
-
-    def step(self, label=''):
-        """Count one finished item and redraw."""
-        self.done += 1
-        elapsed = time.monotonic() - self.start
-        remaining = elapsed / self.done * (self.total - self.done)
-        filled = self.width * self.done // self.total
-        self.stream.write(f'\r[{"#" * filled}{"." * (self.width - filled)}] '
-                          f'{self.done}/{self.total} {elapsed:5.1f} s, {remaining:5.1f} s left '
-                          f'{label:<24}')
-        if self.done == self.total:
-            self.stream.write('\n')
-        self.stream.flush()
-
-
 def sweep(scenario, parameter, values, angles, progress=None):
     """Run every (value, angle) pair; return one dict per run with the CSV_COLUMNS."""
     rows = []
@@ -135,7 +113,8 @@ def sweep(scenario, parameter, values, angles, progress=None):
                 'peak_effort': result.peak_effort, 'effort_min': result.effort_min,
                 'effort_max': result.effort_max})
             if progress is not None:
-                progress.step(f'{parameter}={value:g} {angle:g} deg')
+                progress.set_postfix_str(f'{parameter}={value:g} {angle:g} deg', refresh=False)
+                progress.update()
     return rows
 
 
@@ -273,8 +252,9 @@ def main(argv=None):
         print(f'sweep: {args.param}={value:g}: {error}', file=sys.stderr)
         return 2
     os.makedirs(args.out, exist_ok=True)
-    progress = ProgressBar(len(args.values) * len(args.angles))
-    rows = sweep(scenario, args.param, args.values, args.angles, progress)
+    # A bar on a terminal only (disable=None): in a pipe or a log it would be noise.
+    with tqdm(total=len(args.values) * len(args.angles), unit='run', disable=None) as progress:
+        rows = sweep(scenario, args.param, args.values, args.angles, progress)
     roa = region_of_attraction(rows, args.values, args.angles)
     target = f' ({args.target})' if args.mode == 'acceleration' else ''
     settings = (f'{args.mode} mode{target}, {args.rate:g} Hz, {args.duration:g} s, '
