@@ -178,25 +178,41 @@ def test_controller_acts_only_on_usable_inclinations(processes, probe):
     nodes = start_suite(processes, roles=('controller',))
     effort = probe.record('/vdi/effort', EffortCommand)
     state = probe.record('/vdi/controller/state', ControllerState)
+    diagnostics = probe.record('/diagnostics', DiagnosticArray)
     publisher = probe.publisher('/vdi/inclination', Inclination)
+
+    def answered():
+        return {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in effort}
+
+    def ignored():
+        # How many inclinations the controller counted as not acted on (its /diagnostics).
+        statuses = [s for _, m in diagnostics for s in m.status
+                    if s.name == '/vdi/vdi_controller']
+        values = {v.key: v.value for v in statuses[-1].values} if statuses else {}
+        return int(values.get('invalid', 0)) + int(values.get('unusable', 0))
 
     def send(count, **fields):
         for _ in range(count):
             publisher.publish(inclination_message(time.time_ns(), **fields))
             time.sleep(1.0 / RATE_HZ)
 
+    # Inclinations sent before the controller's subscription is matched are lost, not ignored.
+    assert probe.wait_until(lambda: publisher.get_subscription_count() > 0, timeout=20.0), \
+        nodes['controller'].output
     send(50)
     assert probe.wait_until(lambda: effort and effort[-1][1].effort != 0.0, timeout=20.0), \
         nodes['controller'].output
-    for bad in ({'status': Inclination.STATUS_INVALID}, {'theta': math.nan},
-                {'theta': math.inf}):
-        answered = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in effort}
+    for count, bad in enumerate(({'status': Inclination.STATUS_INVALID}, {'theta': math.nan},
+                                 {'theta': math.inf}), start=1):
         stamp = time.time_ns()
         publisher.publish(inclination_message(stamp, **bad))
-        time.sleep(0.05)
-        # Never acted on: no effort answers it (the stale timer may still send zeros later).
-        assert stamp not in answered | {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                                        for _, m in effort}, bad
+        follower = stamp + 10**6
+        publisher.publish(inclination_message(follower))
+        # The controller takes them in order: once the good one is answered and the bad one
+        # counted as ignored, the bad one was taken and not answered.
+        assert probe.wait_until(lambda: follower in answered() and ignored() == count,
+                                timeout=5.0), (bad, ignored())
+        assert stamp not in answered(), bad
     send(5, theta=2.0)                       # far beyond max_inclination: FALLEN
     assert probe.wait_until(
         lambda: state[-1][1].status == ControllerState.STATUS_FALLEN, timeout=5.0)

@@ -11,7 +11,7 @@ import subprocess
 import numpy as np
 from suite import ROOT
 from vdi_bringup.reference import scenario_from_system
-from vdi_bringup.runs import load_run
+from vdi_bringup.runs import load_run, summarize
 from vdi_bringup.system import load_system
 from vdi_common.testing import executable_path
 from vdi_controller.harness import run_closed_loop
@@ -34,7 +34,16 @@ def test_torque_demo_balances_and_matches_the_harness(ros_env, tmp_path):
     system = load_system(ROOT / 'config' / 'torque_demo.yaml').with_parameters(
         {'vdi_sim': {'initial_beta': math.radians(ANGLE_DEG)}})
     reference = run_closed_loop(scenario_from_system(system, DURATION))
-    samples = min(len(truth['t']), len(reference.t))
-    assert np.allclose(truth['t'][:samples], reference.t[:samples], atol=1e-6)
-    difference = truth['theta'][:samples] - reference.truth['theta'][:samples]
-    assert math.degrees(float(np.sqrt(np.mean(difference ** 2)))) < 0.1
+    # The lockstep loop is deterministic and follows the harness's sampling convention and
+    # random stream: the same trajectory sample for sample (rounding only), not just alike.
+    samples = len(reference.t)
+    assert len(truth['t']) >= samples
+    np.testing.assert_allclose(truth['t'][:samples], reference.t, rtol=0.0, atol=1e-6)
+    for name in ('theta', 'beta', 'omega', 'effort'):
+        np.testing.assert_allclose(truth[name][:samples], reference.truth[name], rtol=0.0,
+                                   atol=1e-9, err_msg=name)
+    # And it balances as the spec's reference says (section 5, 10 deg: into +-0.5 deg in
+    # 1.5-1.6 s, steady RMS 0.11-0.13 deg), with a margin for the seed.
+    summary = summarize('ros', truth['t'], truth['theta'], truth['effort'], False)
+    assert summary.settle_time <= 1.7
+    assert math.degrees(summary.steady_rms) <= 0.14

@@ -97,8 +97,12 @@ def test_noise_matches_analytic_sigma(rate_hz, spec_deg):
     est = ClosedFormEstimator(GEOMETRY)
     out = est.batch(np.arange(n) / rate_hz, front, rear, gyro, sigma_a ** 2,
                     sigma(RHO_G, rate_hz) ** 2)
-    assert np.std(out['theta']) == pytest.approx(analytic, rel=0.10)
-    assert np.mean(out['theta_variance']) == pytest.approx(np.var(out['theta']), rel=0.20)
+    # n samples of Gaussian noise: the sample std has a relative standard error of
+    # 1/sqrt(2 n) = 0.5 %, the sample variance sqrt(2 / n) = 1 %; the limits are 5 of them
+    # (first-order theory is exact to O(sigma_theta^2) ~ 2e-4 here).
+    assert np.std(out['theta']) == pytest.approx(analytic, rel=5 / math.sqrt(2 * n))
+    assert np.mean(out['theta_variance']) == pytest.approx(np.var(out['theta']),
+                                                           rel=5 * math.sqrt(2 / n))
 
 
 @pytest.mark.parametrize('source', SOURCES)
@@ -113,9 +117,12 @@ def test_predicted_variance_matches_measured(source, theta0, omega):
     gyro = omega + rng.normal(0.0, sigma_g, n)
     out = ClosedFormEstimator(GEOMETRY, centripetal_source=source).batch(
         np.arange(n) / rate_hz, front, rear, gyro, sigma_a ** 2, sigma_g ** 2)
-    # at theta0 = 1.5, var theta ~ var C: with the gyro, 78 % of it is (2 l omega sigma_g)^2
-    assert np.mean(out['theta_variance']) == pytest.approx(np.var(out['theta']), rel=0.20)
-    assert np.mean(out['g_tilde_variance']) == pytest.approx(np.var(out['g_tilde']), rel=0.20)
+    # at theta0 = 1.5, var theta ~ var C: with the gyro, 78 % of it is (2 l omega sigma_g)^2.
+    # Limit: 5 relative standard errors of a sample variance, 5 sqrt(2 / n) = 5 %.
+    tolerance = 5 * math.sqrt(2 / n)
+    assert np.mean(out['theta_variance']) == pytest.approx(np.var(out['theta']), rel=tolerance)
+    assert np.mean(out['g_tilde_variance']) == pytest.approx(np.var(out['g_tilde']),
+                                                             rel=tolerance)
 
 
 @pytest.mark.parametrize('theta0', [math.pi / 4, -math.pi / 4, math.pi / 3])

@@ -531,7 +531,12 @@ def test_mode_fused_is_accepted_when_available_else_rejected(bench_factory):
         assert not result.successful and 'not available' in result.reason
         return
     assert result.successful, result.reason
-    bench.feed(bench.samples(50))
+    samples = bench.samples(50)
+    bench.feed(samples)
+    # The node's output is the fused estimator's, sample for sample, and not the closed form's.
+    assert_same(bench.inclinations, pure_estimates(samples, mode='fused'))
+    closed = pure_estimates(samples)
+    assert not np.allclose([m.theta for m in bench.inclinations], [e.theta for e in closed])
     assert bench.node._report()[2]['mode'] == 'fused'
 
 
