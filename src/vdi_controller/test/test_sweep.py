@@ -37,8 +37,9 @@ def test_tiny_sweep_writes_table_and_plot(tmp_path, capsys):
     assert [(r['value'], r['angle_deg'], r['recovered']) for r in rows] == [
         ('50.0', '5.0', 'False'), ('50.0', '10.0', 'False'),
         ('inf', '5.0', 'True'), ('inf', '10.0', 'True')]
-    # 50 N m is below the gravity torque at 5 deg (91 N m): the body must fall.
-    assert rows[0]['fell'] == 'True' and float(rows[0]['peak_effort']) <= 50.0
+    # 50 N m is below the gravity torque at 5 deg (91 N m): the body falls with the limit
+    # binding (the law asks for more; a peak below 50 would mean another cause).
+    assert rows[0]['fell'] == 'True' and float(rows[0]['peak_effort']) == 50.0
     markdown = (out / 'roa.md').read_text()
     assert '| 50 | none | fell | fell |' in markdown
     assert '| inf | 10 |' in markdown
