@@ -71,6 +71,10 @@ def estimator(processes, probe):
     nodes = start_suite(processes, roles=('estimator',))
     inclination = probe.record('/vdi/inclination', Inclination)
     feed = SensorFeed(probe)
+    # Sets sent before the estimator's subscriptions are matched are lost, not estimated.
+    assert probe.wait_until(lambda: all(p.get_subscription_count() > 0
+                                        for p in feed.publishers.values()), timeout=20.0), \
+        nodes['estimator'].output
     feed.send(1.0)
     assert probe.wait_until(lambda: inclination and inclination[-1][1].status ==
                             Inclination.STATUS_OK, timeout=20.0), nodes['estimator'].output

@@ -14,7 +14,7 @@ import functools
 import math
 
 from vdi_common.actuation import ACTUATIONS
-from vdi_common.schema import Parameter, Schema
+from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_controller.adaptive import ACCELERATION_TARGETS, make_controller
 from vdi_controller.presets import PRESETS, THETA_HAT_ORDER
 
@@ -46,9 +46,10 @@ def _preset_value(name, values):
 
 
 def _rows():
+    gravity = next(row for row in SHARED_PARAMETERS if row.name == 'gravity')
     rows = [
-        Parameter('gravity', 9.81, 'g, m/s^2 (acceleration mode regressor)', low=0.1,
-                  high=100.0),
+        # The shared row: the acceleration mode's regressor needs the sim's gravity.
+        gravity,
         Parameter('mode', DEFAULT_MODE, 'effort commanded: torque at the base (N m) or '
                   'horizontal force on the base (N); a switch loads the mode preset',
                   choices=ACTUATIONS),

@@ -40,8 +40,9 @@ from its stamp to the current sample) drops to zero with a warning.
 Fallen: once |beta| >= fall_angle the plant stops integrating; the node keeps publishing the
 readings and truth (fallen = true) and logs it once per fall; sim/reset restarts it.
 
-Parameters: real_time_factor, lockstep, lockstep_timeout and effort_timeout can be set at run
-time; every other parameter is read-only (structural, fixed at start-up).
+Parameters: real_time_factor, lockstep, lockstep_timeout, effort_timeout and paused
+(DYNAMIC_PARAMETERS) can be set at run time; every other parameter is read-only (structural,
+fixed at start-up).
 """
 
 import time
