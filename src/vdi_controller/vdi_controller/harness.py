@@ -132,8 +132,11 @@ def run_closed_loop(scenario, controller=None):
     sensors = SensorSimulator(scenario.geometry, params.gravity, scenario.rate_hz,
                               scenario.accel_noise_density, scenario.gyro_noise_density,
                               scenario.gyro_bias, scenario.seed)
+    # The estimator is told the actuation and the effort held before each sample (FusedEstimator
+    # models its steps; the closed form ignores both).
     estimator = make_estimator(scenario.estimator_mode, geometry=scenario.geometry,
-                               gravity=params.gravity, **scenario.estimator)
+                               gravity=params.gravity,
+                               **{'actuation': scenario.mode, **scenario.estimator})
     if controller is None:
         controller = make_controller(scenario.mode, **scenario.controller)
     else:
@@ -148,7 +151,8 @@ def run_closed_loop(scenario, controller=None):
         truth = plant.truth(effort)
         readings = sensors.sample(truth)
         estimate = estimator.update(t, readings.front, readings.rear, readings.gyro[1],
-                                    readings.accel_variance, readings.gyro_variance)
+                                    readings.accel_variance, readings.gyro_variance,
+                                    applied_effort=effort)
         output = controller.update(t, estimate)
         times.append(t)
         truths.append(tuple(getattr(truth, name) for name in TRUTH_FIELDS))

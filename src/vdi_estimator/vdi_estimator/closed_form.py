@@ -107,7 +107,8 @@ class ClosedFormEstimator:
     """
 
     def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
-                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None):
+                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, actuation=None):
+        # actuation (and applied_effort below) are FusedEstimator's; the closed form needs none.
         self._distance, self._baseline = geometry_lengths(geometry)
         self._lever = self._distance / self._baseline
         if centripetal_source not in CENTRIPETAL_SOURCES:
@@ -159,7 +160,8 @@ class ClosedFormEstimator:
         self._omega_dot = math.nan
         self._tilt.reset()
 
-    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+               applied_effort=None):
         """
         Return the Estimate of one synchronized sample taken at time t (s).
 
@@ -200,7 +202,8 @@ class ClosedFormEstimator:
             not math.isfinite(vxf + vyf + vzf + vxr + vyr + vzr + (var_omega if gyro_ok else 0.0)),
             out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr)))
 
-    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+              applied_effort=None):
         """
         Run update over N samples in time order; return a dict of arrays keyed like Estimate.
 

@@ -54,12 +54,15 @@ from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
-TH, OM, AL, JK, BG, CR, GT = range(7)
+TH, OM, AL, JK, BG, CR, GT, GW, GP = range(9)
+ACTUATIONS = (None, 'torque', 'acceleration')
+# State size per actuation: the effort gains GW (on ω̇) and GP (on θ) only where they act.
+_SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
 _FIELDS = tuple(f.name for f in fields(Estimate))
 # Floor of every measurement variance, (m/s²)² or (rad/s)²: far below any real sensor's.
 _MIN_VARIANCE = 1e-12
 # States corrected at a jump (the others are consider states there).
-_KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1])
+_KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
@@ -92,6 +95,10 @@ class FusedTuning:
     jump_release_nis: float = 9.0     # ... or at a single jump whose −ζ1z/d innovation is larger
     divergence_sigmas: float = 8.0    # |θ − θ_closed_form| in its sigma that means divergence
     max_gap: float = 0.5              # s, longer gaps restart the filter
+    effort_gain_sd: float = 0.1       # ω̇ step per effort step (1/I_O, r_C cos β / A), prior sd
+    effort_gain_walk: float = 1e-3    # its random walk, per s (units² of the gain)
+    dea_gain_sd: float = 0.02         # θ step per effort step (acceleration mode), prior sd
+    dea_gain_walk: float = 1e-4       # its random walk, per s
 
 
 def _measurements(baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
@@ -130,7 +137,10 @@ class FusedEstimator:
     """
 
     def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
-                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, tuning=None):
+                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, tuning=None, actuation=None):
+        if actuation not in ACTUATIONS:
+            raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
+        self._size = _SIZES[actuation]
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
                                            gyro_bias, accel_bias)
         self._distance, self._baseline = geometry_lengths(geometry)
@@ -177,19 +187,26 @@ class FusedEstimator:
         self._tilt.reset()
         self._bias = self._closed.gyro_bias
         self._bias_variance = self._tuning.bias_sd ** 2
+        self._gains = (0.0, 0.0)
+        self._gain_variances = (self._tuning.effort_gain_sd ** 2, self._tuning.dea_gain_sd ** 2)
+        self._effort = None
         self._x = None
         self._t = math.nan
 
-    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+               applied_effort=None):
         """
         Return the Estimate of one synchronized sample taken at time t (s).
 
         Arguments as for ClosedFormEstimator.update; never raises on the values of a reading.
+        applied_effort: the effort held over the interval that ends at t (N m in torque mode, N
+        in acceleration mode), None if unknown; used only with an actuation.
         """
         closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
                                      gyro_valid)
         if closed.status == STATUS_INVALID:
             self._x = None
+            self._effort_step(applied_effort)
             return closed
         (bxf, _, bzf), (bxr, _, bzr) = self._closed.accel_bias
         vxf, _, vzf, vxr, _, vzr = split_accel_variance(accel_variance)
@@ -198,16 +215,17 @@ class FusedEstimator:
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
         return Estimate(closed.status, closed.message, *self._step(
-            float(t), gyro, *z, closed.theta, closed.theta_variance, closed.g_tilde,
+            float(t), gyro, self._effort_step(applied_effort), *z, closed.theta, closed.theta_variance, closed.g_tilde,
             closed.g_tilde_variance))
 
-    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+              applied_effort=None):
         """
         Run update over N samples in time order; return a dict of arrays keyed like Estimate.
 
-        Arguments and result as for ClosedFormEstimator.batch; the results are identical to N
-        calls of update (the same operator-only arithmetic on arrays, then the same per-sample
-        filter step).
+        Arguments and result as for ClosedFormEstimator.batch, applied_effort (N,), a scalar or
+        None; the results are identical to N calls of update (the same operator-only arithmetic
+        on arrays, then the same per-sample filter step).
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
@@ -225,18 +243,30 @@ class FusedEstimator:
             if gyro_variance is not None else math.nan, *z, closed['theta'],
             closed['theta_variance'], closed['g_tilde'], closed['g_tilde_variance'])]
         valid = np.broadcast_to(np.asarray(gyro_valid, dtype=bool), (n,)).tolist()
+        efforts = ([None] * n if applied_effort is None else
+                   np.broadcast_to(np.asarray(applied_effort, dtype=float), (n,)).tolist())
         invalid = (closed['status'] == STATUS_INVALID).tolist()
         out = {name: closed[name].copy() for name in _FIELDS}
         for k, row in enumerate(zip(*columns)):
+            effort_step = self._effort_step(efforts[k])
             if invalid[k]:
                 self._x = None
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
-            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, *row[3:])):
+            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, effort_step,
+                                                           *row[3:])):
                 out[name][k] = value
         return out
 
-    def _step(self, t, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine,
+    def _effort_step(self, effort):
+        """Return the change of the applied effort since the last sample (0 if unknown)."""
+        if self._size == 7:
+            return 0.0
+        effort = None if effort is None or not math.isfinite(effort) else float(effort)
+        last, self._effort = self._effort, effort
+        return 0.0 if effort is None or last is None else effort - last
+
+    def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine,
               cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
         """Filter one valid sample; return the Estimate fields from theta on."""
         tun = self._tuning
@@ -246,14 +276,16 @@ class FusedEstimator:
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
         else:
-            self._filter(dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine)
+            self._filter(dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                         var_cosine)
             out = self._combine()
             # The closed form is unbiased: a filter further from it than divergence_sigmas of
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
             off = out[0] - cf_theta
             if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
                     and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
-                self._bias, self._bias_variance = out[8:]
+                self._bias, self._bias_variance = out[8:10]
+                self._gains, self._gain_variances = out[10:12]
                 return self._output(t, out)
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
@@ -272,9 +304,10 @@ class FusedEstimator:
             omega, var_omega = gyro[0] - self._bias, gyro[1] + self._bias_variance
         else:
             omega, var_omega = 0.0, 1.0
-        x = np.array([theta, omega, omega_dot, 0.0, self._bias, 0.0, g_tilde])
+        n = self._size
+        x = np.array([theta, omega, omega_dot, 0.0, self._bias, 0.0, g_tilde, *self._gains][:n])
         p = np.diag([var_theta, var_omega, var_omega_dot, tun.jerk_sd ** 2, self._bias_variance,
-                     0.0, var_g])
+                     0.0, var_g, *self._gain_variances][:n])
         if gyro is not None:
             p[OM, BG] = p[BG, OM] = -self._bias_variance
         # θ of the closed form contains l ω̇ from the same −ζ1z/d: correlated with ω̇ (var θ is
@@ -290,15 +323,32 @@ class FusedEstimator:
         self._in_jump = False
         self._jump_until = -math.inf
 
-    def _transition(self, dt):
+    def _transition(self, dt, effort_step):
         """Return the stacked F, Q of [steady, moving] for this time step."""
         tun = self._tuning
+        n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
-        if abs(dt - self._transition_dt) <= 1e-9 * dt:
-            return self._f, self._noise
+        if not abs(dt - self._transition_dt) <= 1e-9 * dt:
+            self._build_transition(dt)
+        f = self._f
+        if effort_step != 0.0:
+            # The effort steps at the start of the interval: ω̇ by GW times the step, integrated
+            # into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it by GP.
+            f = f.copy()
+            f[:, TH, GW] = 0.5 * dt * dt * effort_step
+            f[:, OM, GW] = dt * effort_step
+            f[:, AL, GW] = effort_step
+            if n > GP:
+                f[:, TH, GP] = effort_step
+        return f, self._noise
+
+    def _build_transition(self, dt):
+        """Build self._f (without effort) and self._noise for this time step."""
+        tun = self._tuning
+        n = self._size
         self._transition_dt = dt
-        f = np.zeros((2, 7, 7))
-        f[:, range(7), range(7)] = 1.0
+        f = np.zeros((2, n, n))
+        f[:, range(n), range(n)] = 1.0
         f[:, TH, OM] = f[:, OM, AL] = f[:, AL, JK] = dt
         f[:, TH, AL] = f[:, OM, JK] = 0.5 * dt * dt
         f[:, TH, JK] = dt ** 3 / 6.0
@@ -308,7 +358,7 @@ class FusedEstimator:
         f[1, CR, CR] = decay
         self._f = f
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
-            q = np.zeros((2, 7, 7))
+            q = np.zeros((2, n, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
             q[:, BG, BG] = tun.bias_walk * dt
             q[:, GT, GT] = tun.g_tilde_walk * dt
@@ -316,10 +366,12 @@ class FusedEstimator:
             q[1, CR, CR] = q_c
             q[1, TH, TH] += q_c * dt * dt / 3.0
             q[1, TH, CR] = q[1, CR, TH] = -0.5 * q_c * dt
+            for state, walk in ((GW, tun.effort_gain_walk), (GP, tun.dea_gain_walk))[:n - GT - 1]:
+                q[:, state, state] = walk * dt
             self._noise, self._noise_dt = q, dt
-        return f, self._noise
 
-    def _filter(self, dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine):
+    def _filter(self, dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                var_cosine):
         """One IMM cycle: mix, predict, update both models, detect jumps, reweight."""
         tun = self._tuning
         x, p = self._x, self._p
@@ -333,9 +385,11 @@ class FusedEstimator:
                       [to_moving * mu_steady, (1.0 - to_steady) * mu_moving]])
         w /= w.sum(1)[:, None]
         dx = x[0] - x[1]
-        p = (w @ p.reshape(2, 49) + np.outer(w[:, 0] * w[:, 1], np.outer(dx, dx))).reshape(2, 7, 7)
+        n = self._size
+        p = (w @ p.reshape(2, n * n)
+             + np.outer(w[:, 0] * w[:, 1], np.outer(dx, dx))).reshape(2, n, n)
         x = w @ x
-        f, q = self._transition(dt)
+        f, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
         p = f @ p @ f.transpose(0, 2, 1) + q
         x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
@@ -394,8 +448,12 @@ class FusedEstimator:
             mean = mu[0] * mean0 + mu[1] * mean1
             out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
         theta, var_theta, rate, var_rate, g_tilde, var_g, bias, var_bias = out
+        gains, variances = list(self._gains), list(self._gain_variances)
+        for i, state in enumerate(range(GW, self._size)):
+            gains[i] = mu[0] * self._x[0, state] + mu[1] * self._x[1, state]
+            variances[i] = mu[0] * self._p[0, state, state] + mu[1] * self._p[1, state, state]
         return (theta, rate, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_rate, var_g,
-                mu[0] * w0 + mu[1] * w1, bias, var_bias)
+                mu[0] * w0 + mu[1] * w1, bias, var_bias, tuple(gains), tuple(variances))
 
     def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
         """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
@@ -417,9 +475,10 @@ class FusedEstimator:
         """Return P hᵀ, h P hᵀ + r and the innovation of −ζ2x = g̃ sin θ − l ω̇ (both models)."""
         lever = self._distance
         rows, nu = [], []
-        for theta, _, omega_dot, _, _, _, g_tilde in x.tolist():
+        pad = (0.0,) * (self._size - 7)
+        for theta, _, omega_dot, _, _, _, g_tilde in x[:, :7].tolist():
             sin_t = math.sin(theta)
-            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t))
+            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad)
             nu.append(sine - g_tilde * sin_t + lever * omega_dot)
         return _project(p, rows, variance) + (nu,)
 
@@ -427,10 +486,11 @@ class FusedEstimator:
         """Return P hᵀ, h P hᵀ + r and the innovation of ζ2z = g̃ cos θ − l ω² (both models)."""
         lever = self._distance
         rows, nu = [], []
-        for theta, omega, _, _, _, _, g_tilde in x.tolist():
+        pad = (0.0,) * (self._size - 7)
+        for theta, omega, _, _, _, _, g_tilde in x[:, :7].tolist():
             cos_t = math.cos(theta)
             rows.append((-g_tilde * math.sin(theta), -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0,
-                         cos_t))
+                         cos_t) + pad)
             nu.append(cosine - g_tilde * cos_t + lever * omega * omega)
         return _project(p, rows, variance) + (nu,)
 
@@ -459,8 +519,9 @@ def _correct(x, p, ph, s, nu, jump):
     k = ph / np.array(((s0,), (s1,)))
     p -= k[:, :, None] * ph[:, None, :]
     if jump:
-        x += k * _KEEP_JUMP * np.array(((n0,), (n1,)))
-        k_held = k * (1.0 - _KEEP_JUMP)
+        keep = _KEEP_JUMP[:k.shape[1]]
+        x += k * keep * np.array(((n0,), (n1,)))
+        k_held = k * (1.0 - keep)
         p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
     else:
         x += k * np.array(((n0,), (n1,)))
