@@ -12,6 +12,7 @@ Scenarios (60 s each, --quick 20 s):
   sway      body swaying 10° at 0.5 Hz, base still
   square    the sway on a base with a_h = ±2 m/s², square wave of period 4 s (instant steps: the
             DEA jumps by 23°)
+  square50  the same square wave with raised-cosine edges of 50 ms (vdi_sim 'smooth_square')
   ship      the sway on a base with surge 1.5 m/s² at 0.2 Hz and heave 1 m/s² at 0.25 Hz
   bias      the sway on a still base for 600 s (--quick 120 s), gyro bias 0.5°/s
   dea_step  base a_h = ±3 m/s², period 4 s, raised-cosine edges of 0.1 s; a balancing loop
@@ -62,9 +63,9 @@ SETTLE = 2.0
 ESTIMATORS = ('closed_form', 'fused', 'accel_tilt', 'gyro_int', 'complementary', 'kf_2state',
               'madgwick', 'mahony')
 # Fused at 100 Hz: θ RMS targets in degrees (the lead's brief).
-TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'ship': 0.20, 'dea_step': 0.25,
-           'dea_held': 0.25}
-SCENARIOS = ('static', 'sway', 'square', 'ship', 'bias', 'dea_step', 'dea_held')
+TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'square50': 0.10, 'ship': 0.20,
+           'dea_step': 0.25, 'dea_held': 0.25}
+SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_held')
 Kinematics = namedtuple('Kinematics', 'beta omega omega_dot base_acceleration '
                         'base_vertical_acceleration')
 
@@ -155,6 +156,9 @@ def scenario(name, rate, quick):
         beta, omega, omega_dot = sway(t)
         if name == 'square':
             a_h, a_z = sampled(make_profile('square', amplitude=2.0, period=4.0), t)
+        elif name == 'square50':
+            a_h, a_z = sampled(make_profile('smooth_square', amplitude=2.0, period=4.0,
+                                            edge=0.05), t)
         elif name == 'ship':
             a_h, a_z = sampled(make_profile('sine', amplitude=1.5, period=5.0,
                                             heave_amplitude=1.0, heave_period=4.0), t)

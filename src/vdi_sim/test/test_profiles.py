@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 from vdi_sim.plant import Plant, PlantParams
 from vdi_sim.profiles import make_profile, Profile, Sum
@@ -60,6 +61,27 @@ def test_sum_adds_components():
     assert Sum()(1.0) == (0.0, 0.0)
 
 
+def test_smooth_square_is_the_square_with_raised_cosine_edges():
+    edge = 0.05
+    profile = make_profile('smooth_square', A, T, edge=edge)
+    square = make_profile('square', A, T)
+    t = np.arange(0.0, 3 * T, 1e-3)
+    a_h = np.array([profile(tk)[0] for tk in t])
+    # outside the edges (and before the first switch) it is the square wave
+    into = t % (0.5 * T)
+    plain = (t < 0.5 * T) | (into >= edge + 1e-9)
+    assert np.array_equal(a_h[plain], [square(tk)[0] for tk in t[plain]])
+    # inside: the raised cosine from the old level to the new one, 0 at mid-edge
+    n = np.floor(t / (0.5 * T))
+    new = np.where(n % 2 == 0, A, -A)
+    edges = ~plain
+    expected = new[edges] * (1.0 - 2.0 * (0.5 + 0.5 * np.cos(math.pi * into[edges] / edge)))
+    np.testing.assert_allclose(a_h[edges], expected, rtol=0, atol=1e-12)
+    assert profile(0.5 * T + 0.5 * edge)[0] == pytest.approx(0.0, abs=1e-12)
+    # continuous: no step larger than the cosine's steepest slope allows on the 1 ms grid
+    assert np.max(np.abs(np.diff(a_h))) <= A * math.pi / edge * 1e-3 * 1.0001
+
+
 def test_repr_round_trips():
     profile = make_profile('sine', A, T, H, TH)
     assert eval(repr(Sum(profile)), {'Sum': Sum, 'Profile': Profile}).profiles[0].kind == 'sine'
@@ -72,6 +94,8 @@ def test_repr_round_trips():
     ({'period': -1.0}, 'period'),
     ({'heave_amplitude': math.nan}, 'heave_amplitude'),
     ({'heave_period': 0.0}, 'heave_period'),
+    ({'edge': 0.0}, 'edge'),
+    ({'kind': 'smooth_square', 'period': 0.1, 'edge': 0.06}, 'edge'),
 ])
 def test_validation_names_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):

@@ -10,7 +10,7 @@ import math
 
 from vdi_sim.plant import require_finite, require_positive
 
-PROFILE_KINDS = ('none', 'step', 'square', 'sine')
+PROFILE_KINDS = ('none', 'step', 'square', 'smooth_square', 'sine')
 
 
 class Profile:
@@ -22,6 +22,9 @@ class Profile:
     - ``'none'``:   a_h = 0
     - ``'step'``:   a_h = 0 for t < T/2, a_h = A for t >= T/2
     - ``'square'``: a_h = +A for (t mod T) < T/2, a_h = -A otherwise (+A from t = 0)
+    - ``'smooth_square'``: the square wave with raised-cosine edges of ``edge`` s: each switch
+      at t_n = n T/2 (n >= 1) goes from -s A to s A as s A (-cos(pi (t - t_n) / edge)) over
+      [t_n, t_n + edge] (s = +1 for even n); edge <= T/2
     - ``'sine'``:   a_h = A sin(2 pi t / T)
 
     and for every kind a_z = H sin(2 pi t / T_h) (0 when H = 0). A heave with H >= g lets the
@@ -29,7 +32,7 @@ class Profile:
     """
 
     def __init__(self, kind='none', amplitude=0.0, period=1.0, heave_amplitude=0.0,
-                 heave_period=1.0):
+                 heave_period=1.0, edge=0.05):
         """Validate and store the parameters; raise ValueError naming a bad one."""
         if kind not in PROFILE_KINDS:
             raise ValueError(f'kind must be one of {PROFILE_KINDS}, got {kind!r}')
@@ -37,6 +40,10 @@ class Profile:
         require_positive('period', period)
         require_finite('heave_amplitude', heave_amplitude)
         require_positive('heave_period', heave_period)
+        require_positive('edge', edge)
+        if kind == 'smooth_square' and edge > 0.5 * period:
+            raise ValueError(f'edge must be <= period / 2, got {edge!r}')
+        self.edge = float(edge)
         self.kind = kind
         self.amplitude = float(amplitude)
         self.period = float(period)
@@ -48,7 +55,7 @@ class Profile:
         """Return the constructor call that makes this profile."""
         return (f'Profile(kind={self.kind!r}, amplitude={self.amplitude!r}, '
                 f'period={self.period!r}, heave_amplitude={self.heave_amplitude!r}, '
-                f'heave_period={self.heave_period!r})')
+                f'heave_period={self.heave_period!r}, edge={self.edge!r})')
 
     def __call__(self, t):
         """Return (a_h, a_z) at time t."""
@@ -66,6 +73,15 @@ class Profile:
 
     def _square(self, t):
         return self.amplitude if t % self.period < 0.5 * self.period else -self.amplitude
+
+    def _smooth_square(self, t):
+        half = 0.5 * self.period
+        n = math.floor(t / half)
+        level = self.amplitude if n % 2 == 0 else -self.amplitude
+        into = t - n * half
+        if n < 1 or into >= self.edge:
+            return level
+        return -level * math.cos(math.pi * into / self.edge)
 
     def _sine(self, t):
         return self.amplitude * math.sin(2.0 * math.pi * t / self.period)
@@ -93,11 +109,13 @@ class Sum:
         return a_h, a_z
 
 
-def make_profile(kind='none', amplitude=0.0, period=1.0, heave_amplitude=0.0, heave_period=1.0):
+def make_profile(kind='none', amplitude=0.0, period=1.0, heave_amplitude=0.0, heave_period=1.0,
+                 edge=0.05):
     """
     Return the Profile of this kind (definitions in the Profile docstring).
 
-    kind: 'none' | 'step' | 'square' | 'sine'; amplitude in m/s^2, period in s; heave_amplitude
-    (m/s^2) and heave_period (s) of the vertical sine added to any kind.
+    kind: 'none' | 'step' | 'square' | 'smooth_square' | 'sine'; amplitude in m/s^2, period in s;
+    heave_amplitude (m/s^2) and heave_period (s) of the vertical sine added to any kind; edge (s):
+    the edge duration of 'smooth_square'.
     """
-    return Profile(kind, amplitude, period, heave_amplitude, heave_period)
+    return Profile(kind, amplitude, period, heave_amplitude, heave_period, edge)
