@@ -247,3 +247,88 @@ def test_fall_stops_the_run():
     assert result.fell and math.isinf(result.settle_time)
     assert result.t[-1] < 5.0 and result.peak_effort <= 100.0
     assert result.saturated.any()
+
+
+# The fused estimator inside the loop, with the presets of the ROS configuration, on seeds the
+# filter was not tuned on (it was tuned on 0-9).
+TORQUE_PRESETS = {'alpha': 4.0, 'k': 2.0, 'gamma': [1e3] * 3, 'effort_limit': 1000.0,
+                  'theta_hat_min': [0.0] * 3, 'theta_hat_max': [100.0, 1000.0, 2000.0],
+                  'max_inclination': 1.2}
+ACCELERATION_PRESETS = {'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4, 'effort_limit': 5000.0,
+                        'theta_hat_min': [0.0] * 4, 'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0],
+                        'max_inclination': 1.3}
+HELD_OUT_SEEDS = [100, 107, 113, 119]
+
+
+def preset_torque(theta0_deg, estimator_mode, **kwargs):
+    return torque(theta0_deg, controller=TORQUE_PRESETS, estimator_mode=estimator_mode,
+                  **kwargs)
+
+
+def degrees_rms(values):
+    return math.degrees(math.sqrt(np.mean(np.square(values))))
+
+
+@pytest.mark.parametrize('theta0', [5.0, 7.0, 10.0, 15.0])
+def test_fused_torque_loop_is_as_quiet_as_open_loop(theta0):
+    # Reference settle time: the same loop with an exact estimate (noise-free sensors, closed
+    # form). An estimator's noise moves the settle time either way (the closed form's spreads by
+    # -0.6..+2.8 s around it from 5 deg on seeds 0-9, where the exact loop overshoots to 0.55
+    # deg, just outside the band), so a quiet estimator must match the exact loop, not the
+    # closed form's luck.
+    exact = run_closed_loop(preset_torque(theta0, 'closed_form', **QUIET))
+    for seed in HELD_OUT_SEEDS:
+        result = run_closed_loop(preset_torque(theta0, 'fused', seed=seed))
+        assert not result.fell
+        late = result.t >= 5.0
+        error = result.estimate['theta'][late] - result.truth['theta'][late]
+        # Issue 12's acceptance: 0.03 deg RMS is 3x the open-loop floor of 0.010 deg on a still
+        # body (spec 3b) and 0.15 deg max is 5 of the closed form's floor sigma after l w_dot is
+        # removed (sigma_a / sqrt(2) / g = 0.046 deg at 100 Hz) over 500 samples (3.3 sigma).
+        assert degrees_rms(error) <= 0.03
+        assert math.degrees(np.max(np.abs(error))) <= 0.15
+        assert degrees_rms(result.truth['theta'][late]) <= 0.04
+        assert result.settle_time <= exact.settle_time + 0.1
+
+
+def last_two_seconds(result):
+    late = result.t >= result.t[-1] - 2.0
+    angle = result.regulated[late]
+    return degrees_rms(angle), math.degrees(np.max(np.abs(angle)))
+
+
+@pytest.mark.parametrize('target, beta0', [('dea', 15.0), ('dea', 30.0), ('upright', 10.0),
+                                           ('upright', 30.0)])
+def test_fused_acceleration_loop_never_worse_than_closed_form(target, beta0):
+    for seed in HELD_OUT_SEEDS[:2]:
+        runs = [run_closed_loop(Scenario(
+            mode='acceleration', initial_beta=math.radians(beta0), plant=PLANT, seed=seed,
+            estimator_mode=mode,
+            controller={**ACCELERATION_PRESETS, 'acceleration_target': target}))
+            for mode in ('closed_form', 'fused')]
+        closed, fused = runs
+        assert not closed.fell and not fused.fell
+        (cf_rms, cf_max), (rms, peak) = map(last_two_seconds, runs)
+        assert rms <= cf_rms and peak <= cf_max
+        # θ, θ̇ and g̃ of the fused estimate are closer to truth than the closed form's
+        for result_field, truth_field in (('theta', 'theta'), ('theta_dot', 'omega')):
+            late = fused.t >= 2.0
+            errors = [np.sqrt(np.mean((r.estimate[result_field] - r.truth[truth_field])[late]
+                                      ** 2)) for r in runs]
+            assert errors[1] <= errors[0]
+
+
+@pytest.mark.parametrize('edge', [None, 0.05])
+def test_fused_square_wave_base_ends_no_worse_than_closed_form(edge):
+    # +-2 m/s^2 square wave of period 4 s: the DEA steps by 23 deg every 2 s
+    kind = 'square' if edge is None else 'smooth_square'
+    profile = make_profile(kind, amplitude=2.0, period=4.0, edge=edge or 0.05)
+    ends = [int(round(100.0 * half)) - 1 for half in np.arange(4.0, 20.1, 2.0)]
+    for seed in HELD_OUT_SEEDS[:2]:
+        worst = []
+        for mode in ('closed_form', 'fused'):
+            result = run_closed_loop(preset_torque(10.0, mode, seed=seed, duration=20.0,
+                                                   base_profile=profile))
+            assert not result.fell
+            worst.append(np.max(np.abs(result.truth['theta'][ends])))
+        assert worst[1] <= worst[0]

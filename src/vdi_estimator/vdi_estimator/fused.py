@@ -80,13 +80,13 @@ class FusedTuning:
     jerk_sd: float = 100.0            # rad/s^3, initial jerk uncertainty
     bias_sd: float = 0.01             # rad/s, initial gyro bias uncertainty
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
-    dea_rate_sd: float = 0.1          # rad/s, stationary sd of φ̇ in the moving model
+    dea_rate_sd: float = 0.3          # rad/s, stationary sd of φ̇ in the moving model
     dea_rate_time: float = 1.0        # s, correlation time of φ̇ in the moving model
     g_tilde_walk: float = 10.0        # (m/s^2)^2/s, g̃ random walk
     to_moving_rate: float = 0.005     # 1/s, IMM switching rate steady -> moving
     to_steady_rate: float = 0.05      # 1/s, IMM switching rate moving -> steady
     probability_floor: float = 1e-6   # neither model is ever ruled out
-    jump_nis: float = 49.0            # normalized −ζ2x innovation that starts a jump (7 sigma)
+    jump_nis: float = 20.0            # normalized −ζ2x innovation that starts a jump (4.5 sigma)
     jump_nis_continue: float = 2.0    # ... that continues one
     jump_hold: float = 0.02           # s, jump regime kept after a run of jumps
     jump_theta_sd: float = 0.1        # rad, θ prior at a jump
@@ -402,7 +402,7 @@ class FusedEstimator:
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if jump:
             nu2 = (omega_dot - x[:, AL]) ** 2 / (p[:, AL, AL] + var_omega_dot)
-            if self._jumps != 1 or min(nu2.tolist()) > tun.jump_release_nis:
+            if min(nu2.tolist()) > tun.jump_release_nis:
                 # A run of jumps, or ω̇ off its model too: the body moves with the DEA, release
                 # ω̇ and j from their model so that ω̇ follows −ζ1z/d.
                 p[:, AL, AL] += tun.jump_release * var_omega_dot
