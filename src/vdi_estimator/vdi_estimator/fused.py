@@ -320,7 +320,7 @@ class FusedEstimator:
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
         self._jumps = 0
-        self._in_jump = False
+        self._in_jump = self._released = False
         self._jump_until = -math.inf
 
     def _transition(self, dt, effort_step):
@@ -402,9 +402,11 @@ class FusedEstimator:
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if jump:
             nu2 = (omega_dot - x[:, AL]) ** 2 / (p[:, AL, AL] + var_omega_dot)
-            if min(nu2.tolist()) > tun.jump_release_nis:
-                # A run of jumps, or ω̇ off its model too: the body moves with the DEA, release
-                # ω̇ and j from their model so that ω̇ follows −ζ1z/d.
+            self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
+            if self._released:
+                # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
+                # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
+                # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
                 p[:, AL, AL] += tun.jump_release * var_omega_dot
                 p[:, JK, JK] += tun.jump_release * var_omega_dot / (dt * dt)
                 x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
@@ -420,6 +422,7 @@ class FusedEstimator:
             ph, s, nu = self._sine_row(x, p, sine, var_sine)
         else:
             x, p = x_rates, p_rates
+            self._released = False
         misfit = _add(misfit, _correct(x, p, ph, s, nu, jump))
         misfit = _add(misfit, _correct(x, p, *self._cosine_row(x, p, cosine, var_cosine), jump))
         self._x = x
