@@ -105,9 +105,15 @@ def test_follows_a_dea_step_within_a_few_samples():
     error = np.abs(degrees(fused['theta'] - theta))
     step = int(10 * RATE)
     assert degrees(theta[step - 1] - theta[step]) > 16.0
-    assert np.all(error[step:step + 3] < 2.0)          # the closed form's level at once
-    assert np.all(error[step + 3:] < 1.0)
-    assert np.sqrt(np.mean(error[step + 100:] ** 2)) < 0.05   # quiet again after 1 s
+    # The body is still, so at the jump θ is measured afresh from −ζ2x with ω̇ from the model:
+    # noise σ_a / √2 / g = 0.046 deg (100 Hz), not the closed form's 0.73 deg (measured on seeds
+    # 0-7: 0.03-0.08 deg in the first 3 samples, 0.08-0.14 deg max after them). Limits: 4 σ for
+    # 3 samples, 5.5 σ over 1000 samples (the start of the run included).
+    sigma = ACCEL_SIGMA / math.sqrt(2.0) / G * 180.0 / math.pi
+    assert np.all(error[step:step + 3] < 4.0 * sigma)
+    assert np.all(error[step + 3:] < 5.5 * sigma)
+    # quiet again after 1 s: 2x the spec's steady floor of 0.010 deg (seeds 0-7: 0.008-0.013)
+    assert np.sqrt(np.mean(error[step + 100:] ** 2)) < 0.02
 
 
 def test_dea_moving_within_a_sample_window():
@@ -118,11 +124,18 @@ def test_dea_moving_within_a_sample_window():
     t, front, rear, gyro, theta = simulate(np.zeros(n), 0.0, 0.0, a_h, seed=6)
     fused = run(FusedEstimator(GEOMETRY, G), t, front, rear, gyro)
     closed = run(ClosedFormEstimator(GEOMETRY, G), t, front, rear, gyro)
-    after = t >= 2.0
-    error = np.abs(degrees(fused['theta'] - theta))[after]
-    cf_error = np.abs(degrees(closed['theta'] - theta))[after]
-    assert np.max(error) < np.max(cf_error)
-    assert np.sqrt(np.mean(error ** 2)) < 0.5 * np.sqrt(np.mean(cf_error ** 2))
+    # inside the ramp (and 0.1 s after it), where the DEA moves at 0.6 rad/s
+    ramp = (t >= 10.0) & (t < 10.6)
+    error = np.abs(degrees(fused['theta'] - theta))[ramp]
+    cf_error = np.abs(degrees(closed['theta'] - theta))[ramp]
+    # θ has to be measured afresh every sample there (spec 3b), so the closed form's noise of
+    # 0.73 deg RMS is the reference: the filter must beat it, not just its steady floor (seeds
+    # 0-5: 0.48-0.58 deg against 0.62-0.85 deg)
+    assert np.sqrt(np.mean(error ** 2)) < np.sqrt(np.mean(cf_error ** 2))
+    assert np.sqrt(np.mean(error ** 2)) < 0.73
+    assert np.max(error) < 4.0 * 0.73
+    settled = t >= 11.5
+    assert np.sqrt(np.mean(degrees(fused['theta'] - theta)[settled] ** 2)) < 0.03
 
 
 def test_body_following_a_fast_dea_step():
@@ -144,11 +157,20 @@ def test_body_following_a_fast_dea_step():
                                            seed=12)
     fused = run(FusedEstimator(GEOMETRY, G), t, front, rear, gyro)
     closed = run(ClosedFormEstimator(GEOMETRY, G), t, front, rear, gyro)
-    edge = (t >= 5.9) & (t < 7.0)
     error = np.abs(degrees(fused['theta'] - theta))
     cf_error = np.abs(degrees(closed['theta'] - theta))
-    assert np.max(error[edge]) < max(2.0, np.max(cf_error[edge]))
-    assert np.sqrt(np.mean(error[t >= 2.0] ** 2)) < 0.5 * np.sqrt(np.mean(cf_error[t >= 2.0] ** 2))
+    # In the edge (and 0.1 s after it) θ is measured afresh each sample with ω̇ from −ζ1z/d:
+    # the closed form's noise, σ_θ = σ_a √(1/2 + 2 (l/d)²) / g = 0.73 deg, is the bound (spec 3;
+    # seeds 0-5: 0.40-0.69 deg RMS). Peaks near 2 deg are expected there (spec 3b); 4 σ_θ.
+    edge = (t >= 6.0) & (t < 6.2)
+    sigma = ACCEL_SIGMA * math.sqrt(0.5 + 2.0 * 8.0 ** 2) / G * 180.0 / math.pi
+    assert np.sqrt(np.mean(error[edge] ** 2)) < sigma
+    assert np.max(error[edge]) < 4.0 * sigma
+    # back on the body model within 0.8 s (seeds 0-5: 0.02-0.08 deg), then the steady floor
+    assert np.sqrt(np.mean(error[(t >= 6.2) & (t < 7.0)] ** 2)) < 0.15
+    steady = (t >= 2.0) & ((t < 5.9) | (t >= 7.0))
+    assert np.sqrt(np.mean(error[steady] ** 2)) < 0.03
+    assert np.sqrt(np.mean(cf_error[steady] ** 2)) > 20.0 * 0.03
 
 
 @pytest.mark.parametrize('rate', [10.0, 100.0])
@@ -176,8 +198,14 @@ def test_body_held_exactly_on_a_stepping_dea(rate):
     after = t >= 1.0
     error = np.abs(degrees(fused['theta']))[after]
     cf_error = np.abs(degrees(closed['theta']))[after]
-    assert np.max(error) < 1.2 * np.max(cf_error)
-    assert np.sqrt(np.mean(error ** 2)) < 0.7 * np.sqrt(np.mean(cf_error ** 2))
+    # The peaks are at the edge samples, where θ is measured afresh with ω̇ from −ζ1z/d, i.e.
+    # from the closed form's noise: at most 10 % above its max (seeds 0-5 and 13: 0.52-1.01 of
+    # it). RMS at 100 Hz within the spec's 0.25 deg for a DEA stepping in 0.1 s (seeds 0-5:
+    # 0.18-0.21), at 10 Hz, where the edges fall between samples, 0.6 of the closed form's
+    # (0.37-0.48)
+    assert np.max(error) < 1.1 * np.max(cf_error)
+    rms = np.sqrt(np.mean(error ** 2))
+    assert rms < (0.25 if rate == 100.0 else 0.6 * np.sqrt(np.mean(cf_error ** 2)))
 
 
 def test_no_drift_over_600_s_with_gyro_bias():
@@ -227,7 +255,7 @@ def test_batch_equals_update_loop():
 def test_validity_is_the_closed_forms():
     n = 600
     beta, omega, omega_dot = sway(n / RATE)
-    t, front, rear, gyro, _ = simulate(beta, omega, omega_dot, seed=9)
+    t, front, rear, gyro, theta = simulate(beta, omega, omega_dot, seed=9)
     front[100] = np.nan                 # non-finite accelerometer: INVALID
     gyro[200] = np.inf                  # non-finite gyro: INVALID
     front[300, 1] = 5.0                 # out-of-plane: DEGRADED
@@ -244,8 +272,11 @@ def test_validity_is_the_closed_forms():
     assert set(fused['status'][[100, 200]].tolist()) == {STATUS_INVALID}
     assert fused['status'][300] == STATUS_DEGRADED and fused['status'][255] == STATUS_DEGRADED
     assert np.all(np.isnan(fused['theta'][[100, 450]]))
-    # while the gyro is stale, θ stays the filter's: finite and close to truth
-    assert np.all(np.isfinite(fused['theta'][250:260]))
+    # while the gyro is stale, θ stays the filter's: ω is carried by −ζ1z/d, which over 10 samples
+    # adds σ_ω̇ dt √10 ≈ 0.02 rad/s to ω and under 0.01 deg to θ; 0.1 deg is 10x the steady floor
+    # (seeds 0-7: 0.003-0.04 deg) and 7x below the closed form's noise
+    stale_error = np.abs(degrees(fused['theta'][250:260] - theta[250:260]))
+    assert np.max(stale_error) < 0.1
 
 
 def test_invalid_on_nan_then_recovers():
