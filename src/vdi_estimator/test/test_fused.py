@@ -338,3 +338,34 @@ def test_gyro_bias_prior_and_reset():
     assert math.isnan(est.steady_probability)
     with pytest.raises(ValueError):
         FusedEstimator((2.0, -0.25))
+
+
+@pytest.mark.parametrize('actuation', ['torque', 'acceleration'])
+def test_batch_equals_update_loop_with_applied_effort(actuation):
+    n = 600
+    beta, omega, omega_dot = sway(n / RATE)
+    t, front, rear, gyro, _ = simulate(beta, omega, omega_dot, seed=14)
+    effort = 100.0 * np.sin(np.arange(n) * 0.3)
+    est = FusedEstimator(GEOMETRY, G, actuation=actuation)
+    loop = [est.update(t[k], front[k], rear[k], gyro[k], ACCEL_SIGMA ** 2, GYRO_SIGMA ** 2,
+                       applied_effort=effort[k]) for k in range(n)]
+    est.reset()
+    batch = est.batch(t, front, rear, gyro, ACCEL_SIGMA ** 2, GYRO_SIGMA ** 2,
+                      applied_effort=effort)
+    for name in ('theta', 'theta_dot', 'theta_variance', 'g_tilde'):
+        np.testing.assert_array_equal(batch[name], [getattr(e, name) for e in loop])
+
+
+def test_closed_form_ignores_the_effort_keywords():
+    beta, omega, omega_dot = sway(2.0)
+    t, front, rear, gyro, _ = simulate(beta, omega, omega_dot, seed=15)
+    plain = run(ClosedFormEstimator(GEOMETRY, G), t, front, rear, gyro)
+    told = ClosedFormEstimator(GEOMETRY, G, actuation='torque').batch(
+        t, front, rear, gyro, ACCEL_SIGMA ** 2, GYRO_SIGMA ** 2, applied_effort=np.ones(t.size))
+    for name in ('theta', 'theta_dot', 'g_tilde', 'beta'):
+        np.testing.assert_array_equal(plain[name], told[name])
+
+
+def test_rejects_an_unknown_actuation():
+    with pytest.raises(ValueError, match='actuation'):
+        FusedEstimator(GEOMETRY, G, actuation='force')

@@ -83,7 +83,7 @@ class FusedTuning:
     dea_rate_sd: float = 0.3          # rad/s, stationary sd of φ̇ in the moving model
     dea_rate_time: float = 1.0        # s, correlation time of φ̇ in the moving model
     g_tilde_walk: float = 10.0        # (m/s^2)^2/s, g̃ random walk
-    to_moving_rate: float = 0.005     # 1/s, IMM switching rate steady -> moving
+    to_moving_rate: float = 0.0005    # 1/s, IMM switching rate steady -> moving
     to_steady_rate: float = 0.05      # 1/s, IMM switching rate moving -> steady
     probability_floor: float = 1e-6   # neither model is ever ruled out
     jump_nis: float = 20.0            # normalized −ζ2x innovation that starts a jump (4.5 sigma)
@@ -215,8 +215,8 @@ class FusedEstimator:
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
         return Estimate(closed.status, closed.message, *self._step(
-            float(t), gyro, self._effort_step(applied_effort), *z, closed.theta, closed.theta_variance, closed.g_tilde,
-            closed.g_tilde_variance))
+            float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
+            closed.theta_variance, closed.g_tilde, closed.g_tilde_variance))
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -266,8 +266,8 @@ class FusedEstimator:
         last, self._effort = self._effort, effort
         return 0.0 if effort is None or last is None else effort - last
 
-    def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine,
-              cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
+    def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+              var_cosine, cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
         """Filter one valid sample; return the Estimate fields from theta on."""
         tun = self._tuning
         dt = t - self._t
@@ -325,7 +325,6 @@ class FusedEstimator:
 
     def _transition(self, dt, effort_step):
         """Return the stacked F, Q of [steady, moving] for this time step."""
-        tun = self._tuning
         n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
         if not abs(dt - self._transition_dt) <= 1e-9 * dt:
