@@ -310,11 +310,12 @@ def test_fused_acceleration_loop_never_worse_than_closed_form(target, beta0):
         assert not closed.fell and not fused.fell
         (cf_rms, cf_max), (rms, peak) = map(last_two_seconds, runs)
         assert rms <= cf_rms and peak <= cf_max
-        # θ, θ̇ and g̃ of the fused estimate are closer to truth than the closed form's
-        for result_field, truth_field in (('theta', 'theta'), ('theta_dot', 'omega')):
+        # θ and g̃ of the fused estimate are closer to truth than the closed form's (θ̇ has no
+        # truth here: the DEA steps with every effort step)
+        for name in ('theta', 'g_tilde'):
             late = fused.t >= 2.0
-            errors = [np.sqrt(np.mean((r.estimate[result_field] - r.truth[truth_field])[late]
-                                      ** 2)) for r in runs]
+            errors = [np.sqrt(np.mean((r.estimate[name] - r.truth[name])[late] ** 2))
+                      for r in runs]
             assert errors[1] <= errors[0]
 
 
