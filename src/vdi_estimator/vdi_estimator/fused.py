@@ -80,7 +80,7 @@ class FusedTuning:
     jerk_sd: float = 100.0            # rad/s^3, initial jerk uncertainty
     bias_sd: float = 0.01             # rad/s, initial gyro bias uncertainty
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
-    dea_rate_sd: float = 0.3          # rad/s, stationary sd of φ̇ in the moving model
+    dea_rate_sd: float = 0.2          # rad/s, stationary sd of φ̇ in the moving model
     dea_rate_time: float = 1.0        # s, correlation time of φ̇ in the moving model
     g_tilde_walk: float = 10.0        # (m/s^2)^2/s, g̃ random walk
     to_moving_rate: float = 0.0005    # 1/s, IMM switching rate steady -> moving
