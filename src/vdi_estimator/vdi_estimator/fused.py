@@ -1,9 +1,9 @@
 """
 Fused VDI estimator (spec vdi-model.md section 3b): closed-form immunity, gyro quietness.
 
-State x = [θ, ω, ω̇, j, b_g, c, g̃]: inclination to the DEA, body rate, body angular acceleration,
-its jerk, gyro bias, c = φ̇ the rate of the DEA, and g̃. θ, ω, ω̇, j are a chain of integrators
-driven by white snap, θ̇ = ω − c. Measurements, from ζ1 = f_front − f_rear and
+State x = [θ, ω, ω̇, j, b_g, c, g̃] (+ the effort gains GW, GP, see "Known effort"): inclination
+to the DEA, body rate, body angular acceleration, its jerk, gyro bias, c = φ̇ the rate of the DEA,
+and g̃. θ, ω, ω̇, j are a chain of integrators driven by white snap, θ̇ = ω − c. Measurements, from ζ1 = f_front − f_rear and
 ζ2 = (f_front + f_rear)/2 (bias-corrected):
 
     ω_g = ω + b_g,   −ζ1z/d = ω̇,   −ζ2x = g̃ sin θ − l ω̇,   ζ2z = g̃ cos θ − l ω²
@@ -25,6 +25,14 @@ from a step of the base acceleration:
   kept out of that update. While jumps follow each other (a DEA that moves within a few samples)
   the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
   −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
+
+Known effort. With `actuation` ('torque' or 'acceleration') and the effort held over each interval
+(`applied_effort`, u_{k-1} at sample k), a step Δu of the effort at the start of the interval is
+part of the model instead of a surprise: ω̇ steps by GW Δu (GW = 1/I_O in torque mode,
+−r_C cos β / A in acceleration mode) and, in acceleration mode, θ steps by GP Δu, since the base
+acceleration and so the DEA follow the force at once. GW and GP are states (random walks, learned
+from the responses to the effort; no plant parameter is needed). Without the effort (None, or no
+actuation) Δu = 0 and the filter is the one described above.
 
 Validity, statuses and messages are the closed form's: every sample also runs through a
 ClosedFormEstimator with the same parameters. An INVALID sample is returned as the closed form
@@ -74,7 +82,7 @@ _MIX_COLS = np.array([TH, OM, CR, CR, GT, BG])
 
 @dataclass(frozen=True)
 class FusedTuning:
-    """Noise model and regime thresholds of FusedEstimator (tuned on seeds 0-2, see bench)."""
+    """Noise model and regime thresholds of FusedEstimator (tuned on seeds 0-9, see bench)."""
 
     snap_density: float = 300.0       # (rad/s^4)^2/Hz, white snap driving θ, ω, ω̇, j
     jerk_sd: float = 100.0            # rad/s^3, initial jerk uncertainty
@@ -133,7 +141,8 @@ class FusedEstimator:
 
     geometry, gravity, centripetal_source, min_g_tilde, gyro_bias, accel_bias: as for
     ClosedFormEstimator (gyro_bias is the prior of the estimated bias). tuning: a FusedTuning.
-    See the module docstring for the model, the regimes and the validity handling.
+    actuation: None, 'torque' or 'acceleration', what the applied_effort of update and batch
+    acts through. See the module docstring for the model, the regimes and the validity handling.
     """
 
     def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
