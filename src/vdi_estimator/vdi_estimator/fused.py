@@ -3,8 +3,8 @@ Fused VDI estimator (spec vdi-model.md section 3b): closed-form immunity, gyro q
 
 State x = [θ, ω, ω̇, j, b_g, c, g̃] (+ the effort gains GW, GP, see "Known effort"): inclination
 to the DEA, body rate, body angular acceleration, its jerk, gyro bias, c = φ̇ the rate of the DEA,
-and g̃. θ, ω, ω̇, j are a chain of integrators driven by white snap, θ̇ = ω − c. Measurements, from ζ1 = f_front − f_rear and
-ζ2 = (f_front + f_rear)/2 (bias-corrected):
+and g̃. θ, ω, ω̇, j are a chain of integrators driven by white snap, θ̇ = ω − c. Measurements,
+from ζ1 = f_front − f_rear and ζ2 = (f_front + f_rear)/2 (bias-corrected):
 
     ω_g = ω + b_g,   −ζ1z/d = ω̇,   −ζ2x = g̃ sin θ − l ω̇,   ζ2z = g̃ cos θ − l ω²
 
