@@ -107,6 +107,7 @@ class FusedTuning:
     effort_gain_walk: float = 1e-3    # its random walk, per s (units² of the gain)
     dea_gain_sd: float = 0.02         # θ step per effort step (acceleration mode), prior sd
     dea_gain_walk: float = 1e-4       # its random walk, per s
+    effort_gain_spread: float = 0.1   # relative sd of an effort step's effect (gain nonlinearity)
 
 
 def _measurements(baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
@@ -400,6 +401,13 @@ class FusedEstimator:
         f, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
         p = f @ p @ f.transpose(0, 2, 1) + q
+        if effort_step != 0.0 and tun.effort_gain_spread > 0.0:
+            # The gains are not constants of the plant (in acceleration mode they change with β
+            # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
+            # proportion to its size.
+            for state, target in ((GW, AL), (GP, TH))[:self._size - GW]:
+                spread = tun.effort_gain_spread * effort_step * x[:, state]
+                p[:, target, target] += spread * spread
         x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
         ph, s, nu = self._sine_row(x_rates, p_rates, sine, var_sine)
         outlier = min(nu[0] * nu[0] / s[0], nu[1] * nu[1] / s[1]) > (
