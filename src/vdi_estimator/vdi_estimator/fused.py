@@ -387,16 +387,18 @@ class FusedEstimator:
         mu_steady, mu_moving = self._mu
         to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
         to_steady = 1.0 - math.exp(-tun.to_steady_rate * dt)
-        prior = ((1.0 - to_moving) * mu_steady + to_steady * mu_moving,
-                 to_moving * mu_steady + (1.0 - to_steady) * mu_moving)
+        stay, leave = (1.0 - to_moving) * mu_steady, to_steady * mu_moving
+        enter, keep = to_moving * mu_steady, (1.0 - to_steady) * mu_moving
+        prior = (stay + leave, enter + keep)
         # w[j, i]: weight of model i in the mixed start of model j
-        w = np.array([[(1.0 - to_moving) * mu_steady, to_steady * mu_moving],
-                      [to_moving * mu_steady, (1.0 - to_steady) * mu_moving]])
-        w /= w.sum(1)[:, None]
+        (w00, w01), (w10, w11) = ((stay / prior[0], leave / prior[0]),
+                                  (enter / prior[1], keep / prior[1]))
+        w = np.array(((w00, w01), (w10, w11)))
         dx = x[0] - x[1]
         n = self._size
-        p = (w @ p.reshape(2, n * n)
-             + np.outer(w[:, 0] * w[:, 1], np.outer(dx, dx))).reshape(2, n, n)
+        # mean of the covariances plus the spread of the means
+        spread = np.array(((w00 * w01,), (w10 * w11,)))
+        p = (w @ p.reshape(2, n * n) + spread * (dx[:, None] * dx).ravel()).reshape(2, n, n)
         x = w @ x
         f, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
@@ -482,12 +484,14 @@ class FusedEstimator:
         if gyro is not None:
             rate, variance = gyro
             ph = p[:, :, OM] + p[:, :, BG]
-            (s0, s1), (n0, n1) = ((ph[:, OM] + ph[:, BG] + variance).tolist(),
-                                  (rate - x[:, OM] - x[:, BG]).tolist())
-            misfit = _correct(x, p, ph, (s0, s1), (n0, n1), False)
+            (a0, b0), (a1, b1) = ph[:, (OM, BG)].tolist()
+            (w0, c0), (w1, c1) = x[:, (OM, BG)].tolist()
+            misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
+                              (rate - w0 - c0, rate - w1 - c1), False)
         ph = p[:, :, AL].copy()
-        s = (ph[:, AL] + var_omega_dot).tolist()
-        misfit = _add(misfit, _correct(x, p, ph, s, (omega_dot - x[:, AL]).tolist(), False))
+        (s0, s1), (a0, a1) = ph[:, AL].tolist(), x[:, AL].tolist()
+        misfit = _add(misfit, _correct(x, p, ph, (s0 + var_omega_dot, s1 + var_omega_dot),
+                                       (omega_dot - a0, omega_dot - a1), False))
         return x, p, misfit
 
     def _sine_row(self, x, p, sine, variance):
@@ -535,15 +539,16 @@ def _correct(x, p, ph, s, nu, jump):
     model, and every state but θ and g̃ at a jump.
     """
     (s0, s1), (n0, n1) = s, nu
-    k = ph / np.array(((s0,), (s1,)))
+    scale = np.array(((s0, n0), (s1, n1)))
+    k = ph / scale[:, :1]
     p -= k[:, :, None] * ph[:, None, :]
     if jump:
         keep = _KEEP_JUMP[:k.shape[1]]
-        x += k * keep * np.array(((n0,), (n1,)))
+        x += k * keep * scale[:, 1:]
         k_held = k * (1.0 - keep)
         p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
     else:
-        x += k * np.array(((n0,), (n1,)))
+        x += k * scale[:, 1:]
         k_bias = float(k[1, BG])
         x[1, BG] -= k_bias * n1
         p[1, BG, BG] += s1 * k_bias * k_bias
