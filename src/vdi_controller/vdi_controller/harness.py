@@ -133,9 +133,12 @@ def run_closed_loop(scenario, controller=None):
     sensors = SensorSimulator(scenario.geometry, params.gravity, scenario.rate_hz,
                               scenario.accel_noise_density, scenario.gyro_noise_density,
                               scenario.gyro_bias, scenario.seed)
-    # The estimator's own geometry and gravity, where given, as its node would have them.
+    # The estimator's own geometry and gravity where given, as its node would have them. It is
+    # told the actuation and the effort held before each sample, as the node is by the effort
+    # topic (FusedEstimator models the effort's steps; the closed form ignores both).
     estimator = make_estimator(scenario.estimator_mode, **{
-        'geometry': scenario.geometry, 'gravity': params.gravity, **scenario.estimator})
+        'geometry': scenario.geometry, 'gravity': params.gravity, 'actuation': scenario.mode,
+        **scenario.estimator})
     if controller is None:
         controller = make_controller(scenario.mode, **scenario.controller)
     else:
@@ -150,7 +153,8 @@ def run_closed_loop(scenario, controller=None):
         truth = plant.truth(effort)
         readings = sensors.sample(truth)
         estimate = estimator.update(t, readings.front, readings.rear, readings.gyro[1],
-                                    readings.accel_variance, readings.gyro_variance)
+                                    readings.accel_variance, readings.gyro_variance,
+                                    applied_effort=effort)
         output = controller.update(t, estimate)
         times.append(t)
         truths.append(tuple(getattr(truth, name) for name in TRUTH_FIELDS))

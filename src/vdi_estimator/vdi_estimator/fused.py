@@ -1,10 +1,10 @@
 """
 Fused VDI estimator (spec vdi-model.md section 3b): closed-form immunity, gyro quietness.
 
-State x = [θ, ω, ω̇, j, b_g, c, g̃]: inclination to the DEA, body rate, body angular acceleration,
-its jerk, gyro bias, c = φ̇ the rate of the DEA, and g̃. θ, ω, ω̇, j are a chain of integrators
-driven by white snap, θ̇ = ω − c. Measurements, from ζ1 = f_front − f_rear and
-ζ2 = (f_front + f_rear)/2 (bias-corrected):
+State x = [θ, ω, ω̇, j, b_g, c, g̃] (+ the effort gains GW, GP, see "Known effort"): inclination
+to the DEA, body rate, body angular acceleration, its jerk, gyro bias, c = φ̇ the rate of the DEA,
+and g̃. θ, ω, ω̇, j are a chain of integrators driven by white snap, θ̇ = ω − c. Measurements,
+from ζ1 = f_front − f_rear and ζ2 = (f_front + f_rear)/2 (bias-corrected):
 
     ω_g = ω + b_g,   −ζ1z/d = ω̇,   −ζ2x = g̃ sin θ − l ω̇,   ζ2z = g̃ cos θ − l ω²
 
@@ -25,6 +25,14 @@ from a step of the base acceleration:
   kept out of that update. While jumps follow each other (a DEA that moves within a few samples)
   the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
   −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
+
+Known effort. With `actuation` ('torque' or 'acceleration') and the effort held over each interval
+(`applied_effort`, u_{k-1} at sample k), a step Δu of the effort at the start of the interval is
+part of the model instead of a surprise: ω̇ steps by GW Δu (GW = 1/I_O in torque mode,
+−r_C cos β / A in acceleration mode) and, in acceleration mode, θ steps by GP Δu, since the base
+acceleration and so the DEA follow the force at once. GW and GP are states (random walks, learned
+from the responses to the effort; no plant parameter is needed). Without the effort (None, or no
+actuation) Δu = 0 and the filter is the one described above.
 
 Validity, statuses and messages are the closed form's: every sample also runs through a
 ClosedFormEstimator with the same parameters. An INVALID sample is returned as the closed form
@@ -54,12 +62,15 @@ from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
-TH, OM, AL, JK, BG, CR, GT = range(7)
+TH, OM, AL, JK, BG, CR, GT, GW, GP = range(9)
+ACTUATIONS = (None, 'torque', 'acceleration')
+# State size per actuation: the effort gains GW (on ω̇) and GP (on θ) only where they act.
+_SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
 _FIELDS = tuple(f.name for f in fields(Estimate))
 # Floor of every measurement variance, (m/s²)² or (rad/s)²: far below any real sensor's.
 _MIN_VARIANCE = 1e-12
 # States corrected at a jump (the others are consider states there).
-_KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1])
+_KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
@@ -71,19 +82,19 @@ _MIX_COLS = np.array([TH, OM, CR, CR, GT, BG])
 
 @dataclass(frozen=True)
 class FusedTuning:
-    """Noise model and regime thresholds of FusedEstimator (tuned on seeds 0-2, see bench)."""
+    """Noise model and regime thresholds of FusedEstimator (tuned on seeds 0-9, see bench)."""
 
     snap_density: float = 300.0       # (rad/s^4)^2/Hz, white snap driving θ, ω, ω̇, j
     jerk_sd: float = 100.0            # rad/s^3, initial jerk uncertainty
     bias_sd: float = 0.01             # rad/s, initial gyro bias uncertainty
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
-    dea_rate_sd: float = 0.1          # rad/s, stationary sd of φ̇ in the moving model
+    dea_rate_sd: float = 0.2          # rad/s, stationary sd of φ̇ in the moving model
     dea_rate_time: float = 1.0        # s, correlation time of φ̇ in the moving model
     g_tilde_walk: float = 10.0        # (m/s^2)^2/s, g̃ random walk
-    to_moving_rate: float = 0.005     # 1/s, IMM switching rate steady -> moving
+    to_moving_rate: float = 0.0005    # 1/s, IMM switching rate steady -> moving
     to_steady_rate: float = 0.05      # 1/s, IMM switching rate moving -> steady
     probability_floor: float = 1e-6   # neither model is ever ruled out
-    jump_nis: float = 49.0            # normalized −ζ2x innovation that starts a jump (7 sigma)
+    jump_nis: float = 20.0            # normalized −ζ2x innovation that starts a jump (4.5 sigma)
     jump_nis_continue: float = 2.0    # ... that continues one
     jump_hold: float = 0.02           # s, jump regime kept after a run of jumps
     jump_theta_sd: float = 0.1        # rad, θ prior at a jump
@@ -92,6 +103,11 @@ class FusedTuning:
     jump_release_nis: float = 9.0     # ... or at a single jump whose −ζ1z/d innovation is larger
     divergence_sigmas: float = 8.0    # |θ − θ_closed_form| in its sigma that means divergence
     max_gap: float = 0.5              # s, longer gaps restart the filter
+    effort_gain_sd: float = 0.1       # ω̇ step per effort step (1/I_O, r_C cos β / A), prior sd
+    effort_gain_walk: float = 1e-3    # its random walk, per s (units² of the gain)
+    dea_gain_sd: float = 0.02         # θ step per effort step (acceleration mode), prior sd
+    dea_gain_walk: float = 1e-4       # its random walk, per s
+    effort_gain_spread: float = 0.1   # relative sd of an effort step's effect (gain nonlinearity)
 
 
 def _measurements(baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
@@ -126,11 +142,15 @@ class FusedEstimator:
 
     geometry, gravity, centripetal_source, min_g_tilde, gyro_bias, accel_bias: as for
     ClosedFormEstimator (gyro_bias is the prior of the estimated bias). tuning: a FusedTuning.
-    See the module docstring for the model, the regimes and the validity handling.
+    actuation: None, 'torque' or 'acceleration', what the applied_effort of update and batch
+    acts through. See the module docstring for the model, the regimes and the validity handling.
     """
 
     def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
-                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, tuning=None):
+                 min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, tuning=None, actuation=None):
+        if actuation not in ACTUATIONS:
+            raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
+        self._size = _SIZES[actuation]
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
                                            gyro_bias, accel_bias)
         self._distance, self._baseline = geometry_lengths(geometry)
@@ -177,19 +197,26 @@ class FusedEstimator:
         self._tilt.reset()
         self._bias = self._closed.gyro_bias
         self._bias_variance = self._tuning.bias_sd ** 2
+        self._gains = (0.0, 0.0)
+        self._gain_variances = (self._tuning.effort_gain_sd ** 2, self._tuning.dea_gain_sd ** 2)
+        self._effort = None
         self._x = None
         self._t = math.nan
 
-    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+               applied_effort=None):
         """
         Return the Estimate of one synchronized sample taken at time t (s).
 
         Arguments as for ClosedFormEstimator.update; never raises on the values of a reading.
+        applied_effort: the effort held over the interval that ends at t (N m in torque mode, N
+        in acceleration mode), None if unknown; used only with an actuation.
         """
         closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
                                      gyro_valid)
         if closed.status == STATUS_INVALID:
             self._x = None
+            self._effort_step(applied_effort)
             return closed
         (bxf, _, bzf), (bxr, _, bzr) = self._closed.accel_bias
         vxf, _, vzf, vxr, _, vzr = split_accel_variance(accel_variance)
@@ -198,16 +225,17 @@ class FusedEstimator:
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
         return Estimate(closed.status, closed.message, *self._step(
-            float(t), gyro, *z, closed.theta, closed.theta_variance, closed.g_tilde,
-            closed.g_tilde_variance))
+            float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
+            closed.theta_variance, closed.g_tilde, closed.g_tilde_variance))
 
-    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
+    def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
+              applied_effort=None):
         """
         Run update over N samples in time order; return a dict of arrays keyed like Estimate.
 
-        Arguments and result as for ClosedFormEstimator.batch; the results are identical to N
-        calls of update (the same operator-only arithmetic on arrays, then the same per-sample
-        filter step).
+        Arguments and result as for ClosedFormEstimator.batch, applied_effort (N,), a scalar or
+        None; the results are identical to N calls of update (the same operator-only arithmetic
+        on arrays, then the same per-sample filter step).
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
@@ -225,19 +253,31 @@ class FusedEstimator:
             if gyro_variance is not None else math.nan, *z, closed['theta'],
             closed['theta_variance'], closed['g_tilde'], closed['g_tilde_variance'])]
         valid = np.broadcast_to(np.asarray(gyro_valid, dtype=bool), (n,)).tolist()
+        efforts = ([None] * n if applied_effort is None else
+                   np.broadcast_to(np.asarray(applied_effort, dtype=float), (n,)).tolist())
         invalid = (closed['status'] == STATUS_INVALID).tolist()
         out = {name: closed[name].copy() for name in _FIELDS}
         for k, row in enumerate(zip(*columns)):
+            effort_step = self._effort_step(efforts[k])
             if invalid[k]:
                 self._x = None
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
-            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, *row[3:])):
+            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, effort_step,
+                                                           *row[3:])):
                 out[name][k] = value
         return out
 
-    def _step(self, t, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine,
-              cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
+    def _effort_step(self, effort):
+        """Return the change of the applied effort since the last sample (0 if unknown)."""
+        if self._size == 7:
+            return 0.0
+        effort = None if effort is None or not math.isfinite(effort) else float(effort)
+        last, self._effort = self._effort, effort
+        return 0.0 if effort is None or last is None else effort - last
+
+    def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+              var_cosine, cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
         """Filter one valid sample; return the Estimate fields from theta on."""
         tun = self._tuning
         dt = t - self._t
@@ -246,14 +286,16 @@ class FusedEstimator:
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
         else:
-            self._filter(dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine)
+            self._filter(dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                         var_cosine)
             out = self._combine()
             # The closed form is unbiased: a filter further from it than divergence_sigmas of
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
             off = out[0] - cf_theta
             if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
                     and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
-                self._bias, self._bias_variance = out[8:]
+                self._bias, self._bias_variance = out[8:10]
+                self._gains, self._gain_variances = out[10:12]
                 return self._output(t, out)
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
@@ -272,9 +314,10 @@ class FusedEstimator:
             omega, var_omega = gyro[0] - self._bias, gyro[1] + self._bias_variance
         else:
             omega, var_omega = 0.0, 1.0
-        x = np.array([theta, omega, omega_dot, 0.0, self._bias, 0.0, g_tilde])
+        n = self._size
+        x = np.array([theta, omega, omega_dot, 0.0, self._bias, 0.0, g_tilde, *self._gains][:n])
         p = np.diag([var_theta, var_omega, var_omega_dot, tun.jerk_sd ** 2, self._bias_variance,
-                     0.0, var_g])
+                     0.0, var_g, *self._gain_variances][:n])
         if gyro is not None:
             p[OM, BG] = p[BG, OM] = -self._bias_variance
         # θ of the closed form contains l ω̇ from the same −ζ1z/d: correlated with ω̇ (var θ is
@@ -287,18 +330,34 @@ class FusedEstimator:
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
         self._jumps = 0
-        self._in_jump = False
+        self._in_jump = self._released = False
         self._jump_until = -math.inf
 
-    def _transition(self, dt):
+    def _transition(self, dt, effort_step):
         """Return the stacked F, Q of [steady, moving] for this time step."""
-        tun = self._tuning
+        n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
-        if abs(dt - self._transition_dt) <= 1e-9 * dt:
-            return self._f, self._noise
+        if not abs(dt - self._transition_dt) <= 1e-9 * dt:
+            self._build_transition(dt)
+        f = self._f
+        if effort_step != 0.0:
+            # The effort steps at the start of the interval: ω̇ by GW times the step, integrated
+            # into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it by GP.
+            f = f.copy()
+            f[:, TH, GW] = 0.5 * dt * dt * effort_step
+            f[:, OM, GW] = dt * effort_step
+            f[:, AL, GW] = effort_step
+            if n > GP:
+                f[:, TH, GP] = effort_step
+        return f, self._noise
+
+    def _build_transition(self, dt):
+        """Build self._f (without effort) and self._noise for this time step."""
+        tun = self._tuning
+        n = self._size
         self._transition_dt = dt
-        f = np.zeros((2, 7, 7))
-        f[:, range(7), range(7)] = 1.0
+        f = np.zeros((2, n, n))
+        f[:, range(n), range(n)] = 1.0
         f[:, TH, OM] = f[:, OM, AL] = f[:, AL, JK] = dt
         f[:, TH, AL] = f[:, OM, JK] = 0.5 * dt * dt
         f[:, TH, JK] = dt ** 3 / 6.0
@@ -308,7 +367,7 @@ class FusedEstimator:
         f[1, CR, CR] = decay
         self._f = f
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
-            q = np.zeros((2, 7, 7))
+            q = np.zeros((2, n, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
             q[:, BG, BG] = tun.bias_walk * dt
             q[:, GT, GT] = tun.g_tilde_walk * dt
@@ -316,28 +375,41 @@ class FusedEstimator:
             q[1, CR, CR] = q_c
             q[1, TH, TH] += q_c * dt * dt / 3.0
             q[1, TH, CR] = q[1, CR, TH] = -0.5 * q_c * dt
+            for state, walk in ((GW, tun.effort_gain_walk), (GP, tun.dea_gain_walk))[:n - GT - 1]:
+                q[:, state, state] = walk * dt
             self._noise, self._noise_dt = q, dt
-        return f, self._noise
 
-    def _filter(self, dt, gyro, omega_dot, sine, cosine, var_omega_dot, var_sine, var_cosine):
+    def _filter(self, dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                var_cosine):
         """One IMM cycle: mix, predict, update both models, detect jumps, reweight."""
         tun = self._tuning
         x, p = self._x, self._p
         mu_steady, mu_moving = self._mu
         to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
         to_steady = 1.0 - math.exp(-tun.to_steady_rate * dt)
-        prior = ((1.0 - to_moving) * mu_steady + to_steady * mu_moving,
-                 to_moving * mu_steady + (1.0 - to_steady) * mu_moving)
+        stay, leave = (1.0 - to_moving) * mu_steady, to_steady * mu_moving
+        enter, keep = to_moving * mu_steady, (1.0 - to_steady) * mu_moving
+        prior = (stay + leave, enter + keep)
         # w[j, i]: weight of model i in the mixed start of model j
-        w = np.array([[(1.0 - to_moving) * mu_steady, to_steady * mu_moving],
-                      [to_moving * mu_steady, (1.0 - to_steady) * mu_moving]])
-        w /= w.sum(1)[:, None]
+        (w00, w01), (w10, w11) = ((stay / prior[0], leave / prior[0]),
+                                  (enter / prior[1], keep / prior[1]))
+        w = np.array(((w00, w01), (w10, w11)))
         dx = x[0] - x[1]
-        p = (w @ p.reshape(2, 49) + np.outer(w[:, 0] * w[:, 1], np.outer(dx, dx))).reshape(2, 7, 7)
+        n = self._size
+        # mean of the covariances plus the spread of the means
+        spread = np.array(((w00 * w01,), (w10 * w11,)))
+        p = (w @ p.reshape(2, n * n) + spread * (dx[:, None] * dx).ravel()).reshape(2, n, n)
         x = w @ x
-        f, q = self._transition(dt)
+        f, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
         p = f @ p @ f.transpose(0, 2, 1) + q
+        if effort_step != 0.0 and tun.effort_gain_spread > 0.0:
+            # The gains are not constants of the plant (in acceleration mode they change with β
+            # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
+            # proportion to its size.
+            for state, target in ((GW, AL), (GP, TH))[:self._size - GW]:
+                spread = tun.effort_gain_spread * effort_step * x[:, state]
+                p[:, target, target] += spread * spread
         x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
         ph, s, nu = self._sine_row(x_rates, p_rates, sine, var_sine)
         outlier = min(nu[0] * nu[0] / s[0], nu[1] * nu[1] / s[1]) > (
@@ -348,9 +420,11 @@ class FusedEstimator:
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if jump:
             nu2 = (omega_dot - x[:, AL]) ** 2 / (p[:, AL, AL] + var_omega_dot)
-            if self._jumps != 1 or min(nu2.tolist()) > tun.jump_release_nis:
-                # A run of jumps, or ω̇ off its model too: the body moves with the DEA, release
-                # ω̇ and j from their model so that ω̇ follows −ζ1z/d.
+            self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
+            if self._released:
+                # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
+                # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
+                # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
                 p[:, AL, AL] += tun.jump_release * var_omega_dot
                 p[:, JK, JK] += tun.jump_release * var_omega_dot / (dt * dt)
                 x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
@@ -366,6 +440,7 @@ class FusedEstimator:
             ph, s, nu = self._sine_row(x, p, sine, var_sine)
         else:
             x, p = x_rates, p_rates
+            self._released = False
         misfit = _add(misfit, _correct(x, p, ph, s, nu, jump))
         misfit = _add(misfit, _correct(x, p, *self._cosine_row(x, p, cosine, var_cosine), jump))
         self._x = x
@@ -394,8 +469,12 @@ class FusedEstimator:
             mean = mu[0] * mean0 + mu[1] * mean1
             out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
         theta, var_theta, rate, var_rate, g_tilde, var_g, bias, var_bias = out
+        gains, variances = list(self._gains), list(self._gain_variances)
+        for i, state in enumerate(range(GW, self._size)):
+            gains[i] = mu[0] * self._x[0, state] + mu[1] * self._x[1, state]
+            variances[i] = mu[0] * self._p[0, state, state] + mu[1] * self._p[1, state, state]
         return (theta, rate, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_rate, var_g,
-                mu[0] * w0 + mu[1] * w1, bias, var_bias)
+                mu[0] * w0 + mu[1] * w1, bias, var_bias, tuple(gains), tuple(variances))
 
     def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
         """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
@@ -405,21 +484,24 @@ class FusedEstimator:
         if gyro is not None:
             rate, variance = gyro
             ph = p[:, :, OM] + p[:, :, BG]
-            (s0, s1), (n0, n1) = ((ph[:, OM] + ph[:, BG] + variance).tolist(),
-                                  (rate - x[:, OM] - x[:, BG]).tolist())
-            misfit = _correct(x, p, ph, (s0, s1), (n0, n1), False)
+            (a0, b0), (a1, b1) = ph[:, (OM, BG)].tolist()
+            (w0, c0), (w1, c1) = x[:, (OM, BG)].tolist()
+            misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
+                              (rate - w0 - c0, rate - w1 - c1), False)
         ph = p[:, :, AL].copy()
-        s = (ph[:, AL] + var_omega_dot).tolist()
-        misfit = _add(misfit, _correct(x, p, ph, s, (omega_dot - x[:, AL]).tolist(), False))
+        (s0, s1), (a0, a1) = ph[:, AL].tolist(), x[:, AL].tolist()
+        misfit = _add(misfit, _correct(x, p, ph, (s0 + var_omega_dot, s1 + var_omega_dot),
+                                       (omega_dot - a0, omega_dot - a1), False))
         return x, p, misfit
 
     def _sine_row(self, x, p, sine, variance):
         """Return P hᵀ, h P hᵀ + r and the innovation of −ζ2x = g̃ sin θ − l ω̇ (both models)."""
         lever = self._distance
         rows, nu = [], []
-        for theta, _, omega_dot, _, _, _, g_tilde in x.tolist():
+        pad = (0.0,) * (self._size - 7)
+        for theta, _, omega_dot, _, _, _, g_tilde in x[:, :7].tolist():
             sin_t = math.sin(theta)
-            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t))
+            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad)
             nu.append(sine - g_tilde * sin_t + lever * omega_dot)
         return _project(p, rows, variance) + (nu,)
 
@@ -427,10 +509,11 @@ class FusedEstimator:
         """Return P hᵀ, h P hᵀ + r and the innovation of ζ2z = g̃ cos θ − l ω² (both models)."""
         lever = self._distance
         rows, nu = [], []
-        for theta, omega, _, _, _, _, g_tilde in x.tolist():
+        pad = (0.0,) * (self._size - 7)
+        for theta, omega, _, _, _, _, g_tilde in x[:, :7].tolist():
             cos_t = math.cos(theta)
             rows.append((-g_tilde * math.sin(theta), -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0,
-                         cos_t))
+                         cos_t) + pad)
             nu.append(cosine - g_tilde * cos_t + lever * omega * omega)
         return _project(p, rows, variance) + (nu,)
 
@@ -456,14 +539,16 @@ def _correct(x, p, ph, s, nu, jump):
     model, and every state but θ and g̃ at a jump.
     """
     (s0, s1), (n0, n1) = s, nu
-    k = ph / np.array(((s0,), (s1,)))
+    scale = np.array(((s0, n0), (s1, n1)))
+    k = ph / scale[:, :1]
     p -= k[:, :, None] * ph[:, None, :]
     if jump:
-        x += k * _KEEP_JUMP * np.array(((n0,), (n1,)))
-        k_held = k * (1.0 - _KEEP_JUMP)
+        keep = _KEEP_JUMP[:k.shape[1]]
+        x += k * keep * scale[:, 1:]
+        k_held = k * (1.0 - keep)
         p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
     else:
-        x += k * np.array(((n0,), (n1,)))
+        x += k * scale[:, 1:]
         k_bias = float(k[1, BG])
         x[1, BG] -= k_bias * n1
         p[1, BG, BG] += s1 * k_bias * k_bias
