@@ -40,6 +40,8 @@ import math
 
 import numpy as np
 
+from vdi_common.actuation import ACTUATIONS
+from vdi_controller.presets import PAPER
 from vdi_estimator.estimate import STATUS_INVALID
 
 # Values of vdi_msgs/ControllerState.
@@ -48,7 +50,8 @@ STATUS_HOLD = 1
 STATUS_STALE_INPUT = 2
 STATUS_FALLEN = 3
 
-MODES = ('torque', 'acceleration')
+# The defaults of each controller: the paper's law of its mode.
+TORQUE, ACCELERATION = PAPER['torque'], PAPER['acceleration']
 ACCELERATION_TARGETS = ('dea', 'upright')
 
 
@@ -82,7 +85,7 @@ def _positive_scalar(name, value, minimum, allow_inf=False):
     return value
 
 
-def _vector(name, value, size, finite=True):
+def _parameter_vector(name, value, size, finite=True):
     try:
         array = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -104,12 +107,15 @@ class _AdaptiveController:
         # alpha, k > 1/2 make V-dot negative definite (spec section 5).
         self.alpha = _positive_scalar('alpha', alpha, 0.5)
         self.k = _positive_scalar('k', k, 0.5)
-        self.gamma = _vector('gamma', gamma, self.size)
+        self.gamma = _parameter_vector('gamma', gamma, self.size)
         if (self.gamma < 0).any():
             raise ValueError(f'gamma must be >= 0, got {list(self.gamma)}')
-        self.theta_hat_initial = _vector('theta_hat_initial', theta_hat_initial, self.size)
-        self.theta_hat_min = _vector('theta_hat_min', theta_hat_min, self.size, finite=False)
-        self.theta_hat_max = _vector('theta_hat_max', theta_hat_max, self.size, finite=False)
+        self.theta_hat_initial = _parameter_vector('theta_hat_initial', theta_hat_initial,
+                                                   self.size)
+        self.theta_hat_min = _parameter_vector('theta_hat_min', theta_hat_min, self.size,
+                                               finite=False)
+        self.theta_hat_max = _parameter_vector('theta_hat_max', theta_hat_max, self.size,
+                                               finite=False)
         if (self.theta_hat_min > self.theta_hat_initial).any():
             raise ValueError('theta_hat_min must be <= theta_hat_initial element-wise, got '
                              f'{list(self.theta_hat_min)} > {list(self.theta_hat_initial)}')
@@ -187,10 +193,11 @@ class TorqueController(_AdaptiveController):
 
     size = 3
 
-    def __init__(self, alpha=4.0, k=2.0, gamma=(1e3, 1e3, 1e3),
-                 theta_hat_initial=(0.0, 0.0, 0.0), theta_hat_min=(-math.inf,) * 3,
-                 theta_hat_max=(math.inf,) * 3, effort_limit=math.inf,
-                 max_inclination=math.radians(75.0), freeze_when_saturated=False):
+    def __init__(self, alpha=TORQUE['alpha'], k=TORQUE['k'], gamma=TORQUE['gamma'],
+                 theta_hat_initial=TORQUE['theta_hat_initial'],
+                 theta_hat_min=TORQUE['theta_hat_min'], theta_hat_max=TORQUE['theta_hat_max'],
+                 effort_limit=TORQUE['effort_limit'],
+                 max_inclination=TORQUE['max_inclination'], freeze_when_saturated=False):
         super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
                          effort_limit, max_inclination, freeze_when_saturated)
 
@@ -219,10 +226,14 @@ class AccelerationController(_AdaptiveController):
 
     size = 4
 
-    def __init__(self, acceleration_target='dea', alpha=1.0, k=4.0, gamma=(25.0,) * 4,
-                 theta_hat_initial=(0.0,) * 4, theta_hat_min=(-math.inf,) * 4,
-                 theta_hat_max=(math.inf,) * 4, effort_limit=math.inf,
-                 max_inclination=math.radians(75.0), gravity=9.81, freeze_when_saturated=False):
+    def __init__(self, acceleration_target='dea', alpha=ACCELERATION['alpha'],
+                 k=ACCELERATION['k'], gamma=ACCELERATION['gamma'],
+                 theta_hat_initial=ACCELERATION['theta_hat_initial'],
+                 theta_hat_min=ACCELERATION['theta_hat_min'],
+                 theta_hat_max=ACCELERATION['theta_hat_max'],
+                 effort_limit=ACCELERATION['effort_limit'],
+                 max_inclination=ACCELERATION['max_inclination'], gravity=9.81,
+                 freeze_when_saturated=False):
         if acceleration_target not in ACCELERATION_TARGETS:
             raise ValueError(f'acceleration_target must be one of {ACCELERATION_TARGETS}, '
                              f'got {acceleration_target!r}')
@@ -251,15 +262,16 @@ def make_controller(mode, acceleration_target='dea', **params):
     """
     Build the controller of mode 'torque' or 'acceleration' from ROS parameter names.
 
-    Parameters whose value is None take the mode's default (the paper's gains), so one set of
-    node parameters serves both modes; acceleration_target is used by the acceleration mode only.
+    Parameters whose value is None take the mode's default (the paper's law, presets.PAPER), so
+    one set of node parameters serves both modes; acceleration_target is used by the
+    acceleration mode only.
     """
     params = {name: value for name, value in params.items() if value is not None}
     if mode == 'torque':
         return TorqueController(**params)
     if mode == 'acceleration':
         return AccelerationController(acceleration_target=acceleration_target, **params)
-    raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    raise ValueError(f'mode must be one of {ACTUATIONS}, got {mode!r}')
 
 
 def true_parameters(mode, plant):
@@ -273,4 +285,4 @@ def true_parameters(mode, plant):
         return (k_d, m * r_c, i_c + m * r_c ** 2)
     if mode == 'acceleration':
         return (k_d / r_c, i_c / r_c, m, m * r_c)
-    raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    raise ValueError(f'mode must be one of {ACTUATIONS}, got {mode!r}')

@@ -1,21 +1,38 @@
 """
 The gains and bounds each controller mode starts with (vdi-model.md sections 5 and 6).
 
-The paper's gains, with projection bounds around the default plant's parameters and effort
-limits. The pure controllers' defaults, the node's `torque.*` / `acceleration.*` parameters and
-config/vdi.yaml all come from (or are tested against) this one table.
+Each value is written once: the pure controllers default to the paper's law (`PAPER`), the
+node's `torque.*` / `acceleration.*` parameters and config/vdi.yaml to `PRESETS`, which adds the
+project's bounds and limits to the same gains (test/test_parameter_sources.py checks the file).
 """
 
-PRESETS = {
+import math
+
+# The paper's laws as printed (signs corrected): its gains, no bounds, no limit. The pure
+# controllers default to these.
+PAPER = {
     'torque': {
         'alpha': 4.0, 'k': 2.0, 'gamma': [1000.0] * 3, 'theta_hat_initial': [0.0] * 3,
-        'theta_hat_min': [0.0] * 3, 'theta_hat_max': [100.0, 1000.0, 2000.0],
-        'effort_limit': 1000.0, 'max_inclination': 1.2,
+        'theta_hat_min': [-math.inf] * 3, 'theta_hat_max': [math.inf] * 3,
+        'effort_limit': math.inf, 'max_inclination': math.radians(75.0),
     },
     'acceleration': {
         'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4, 'theta_hat_initial': [0.0] * 4,
-        'theta_hat_min': [0.0] * 4, 'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0],
-        'effort_limit': 5000.0, 'max_inclination': 1.3,
+        'theta_hat_min': [-math.inf] * 4, 'theta_hat_max': [math.inf] * 4,
+        'effort_limit': math.inf, 'max_inclination': math.radians(75.0),
+    },
+}
+# What the node runs with: the paper's gains, projection bounds around the default plant's
+# parameters, effort limits and fall angles.
+PRESETS = {
+    'torque': {
+        **PAPER['torque'], 'theta_hat_min': [0.0] * 3, 'theta_hat_max': [100.0, 1000.0, 2000.0],
+        'effort_limit': 1000.0, 'max_inclination': 1.2,
+    },
+    'acceleration': {
+        **PAPER['acceleration'], 'theta_hat_min': [0.0] * 4,
+        'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0], 'effort_limit': 5000.0,
+        'max_inclination': 1.3,
     },
 }
 # The order of theta_hat per mode, for descriptions and messages.

@@ -17,7 +17,7 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from vdi_controller.adaptive import MODES
+from vdi_common.actuation import ACTUATIONS
 from vdi_controller.adaptive import true_parameters
 from vdi_controller.harness import run_closed_loop
 from vdi_controller.harness import Scenario
@@ -209,7 +209,7 @@ def build_parser():
         prog='sweep', description=__doc__.split('\n\n')[0],
         epilog='Example: sweep --param effort_limit --values 1000,1500 --angles 10:60:5 '
                '--bounds-factor 3 --out out/roa')
-    parser.add_argument('--mode', choices=MODES, default='torque')
+    parser.add_argument('--mode', choices=ACTUATIONS, default='torque')
     parser.add_argument('--target', choices=('dea', 'upright'), default='dea',
                         help='acceleration_target in acceleration mode')
     parser.add_argument('--angles', type=parse_angles, default=parse_angles('5:40:5'),
