@@ -10,6 +10,7 @@ from dataclasses import replace
 import math
 
 from vdi_common.actuation import ACTUATIONS
+from vdi_common.mounting import mounting_parameters, MOUNTED_SENSORS
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_sim.plant import Plant, PlantParams
 from vdi_sim.profiles import make_profile, PROFILE_KINDS
@@ -41,6 +42,7 @@ def check_sim_parameters(values):
 
 # The plant and the sensors are built once: the shared geometry is read-only here.
 SIM_SCHEMA = Schema([replace(row, read_only=True) for row in SHARED_PARAMETERS] + [
+    *mounting_parameters(read_only=True),
     _row('rate_hz', 100.0, 'sensor sample rate, Hz', low=1.0, high=2000.0),
     _row('substeps', 4, 'RK4 steps per sample', low=1, high=1000),
     _row('mass', _PLANT.mass, 'm, kg', low=1e-3, high=1e5),
@@ -113,4 +115,4 @@ def build_sensors(values):
     return SensorSimulator(
         sensor_geometry(values), values['gravity'], values['rate_hz'],
         values['accel_noise_density'], values['gyro_noise_density'], values['gyro_bias'],
-        values['seed'])
+        values['seed'], {sensor: values[f'{sensor}_rotation'] for sensor in MOUNTED_SENSORS})

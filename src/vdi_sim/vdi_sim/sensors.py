@@ -3,13 +3,15 @@ VDI sensor set: two accelerometers and a gyro on the body (vdi-model.md section 
 
 The accelerometers sit at P +- (d/2) x_b, P at distance l along z_b; they report specific force
 (+g up at rest) in body axes, x forward, y left (pitch axis), z along the body. The gyro reports
-the body rate (0, omega, 0) in body axes.
+the body rate (0, omega, 0) in body axes. `SensorSimulator` publishes each reading in its sensor
+frame, rotated by the mounting (vdi_common.mounting).
 """
 
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from vdi_common.mounting import Mounting, MOUNTED_SENSORS
 
 DEFAULT_ACCEL_NOISE_DENSITY = 1.57e-3  # m/s^2/sqrt(Hz), ADXL213 160 ug/sqrt(Hz)
 DEFAULT_GYRO_NOISE_DENSITY = 2.62e-4  # rad/s/sqrt(Hz), ADXRS450 0.015 deg/s/sqrt(Hz)
@@ -62,10 +64,10 @@ def specific_forces(geometry, gravity, beta, omega, omega_dot, a_h, a_z):
 class Readings:
     """One sample of the sensor set; variances are per axis (sigma^2)."""
 
-    front: np.ndarray  # (3,) m/s^2
-    rear: np.ndarray  # (3,) m/s^2
-    gyro: np.ndarray  # (3,) rad/s, pitch rate in [1]
-    accel_variance: float  # (m/s^2)^2
+    front: np.ndarray  # (3,) m/s^2, in vdi_front
+    rear: np.ndarray  # (3,) m/s^2, in vdi_rear
+    gyro: np.ndarray  # (3,) rad/s, in vdi_gyro (pitch rate in [1] when mounted unrotated)
+    accel_variance: float  # (m/s^2)^2, every axis (isotropic: the same in any frame)
     gyro_variance: float  # (rad/s)^2
 
 
@@ -77,11 +79,19 @@ class SensorSimulator:
     accelerometer axes and the three gyro axes; gyro_bias is added to the pitch rate (y). One
     draw of 9 normals per sample (front xyz, rear xyz, gyro xyz) from
     np.random.default_rng(seed): the same seed gives bit-identical streams.
+
+    rotations: {'front' | 'rear' | 'gyro': [roll, pitch, yaw]}, the sensor frames in vdi_body
+    (missing: unrotated). A reading is v_sensor = R^T (v_body + n) with n the draws above: as the
+    noise is white, isotropic and Gaussian, R^T n has exactly the distribution of independent
+    noise on each sensor axis, and a rotated run shares its noise realization with the unrotated
+    run of the same seed, so the two can be compared sample for sample. Unrotated sensors skip
+    the product: their readings are bit-identical to a simulator without rotations.
     """
 
     def __init__(self, geometry=None, gravity=9.81, rate_hz=100.0,
                  accel_noise_density=DEFAULT_ACCEL_NOISE_DENSITY,
-                 gyro_noise_density=DEFAULT_GYRO_NOISE_DENSITY, gyro_bias=0.0, seed=0):
+                 gyro_noise_density=DEFAULT_GYRO_NOISE_DENSITY, gyro_bias=0.0, seed=0,
+                 rotations=None):
         """Validate the parameters and seed the generator; raise ValueError naming a bad one."""
         self.geometry = Geometry() if geometry is None else geometry
         for name, value in (('gravity', gravity), ('rate_hz', rate_hz)):
@@ -100,6 +110,15 @@ class SensorSimulator:
         self.gyro_sigma = gyro_noise_density * math.sqrt(0.5 * rate_hz)
         self._rng = np.random.default_rng(seed)
         self._sigmas = np.repeat((self.accel_sigma, self.gyro_sigma), (6, 3))
+        rotations = rotations or {}
+        unknown = set(rotations) - set(MOUNTED_SENSORS)
+        if unknown:
+            raise ValueError(f'rotations of unknown sensors {sorted(unknown)}')
+        self.mountings = {sensor: Mounting(rotations.get(sensor, (0.0, 0.0, 0.0)))
+                          for sensor in MOUNTED_SENSORS}
+        # R^T of the rotated sensors: v_sensor = v_body @ R.
+        self._to_sensor = {sensor: mounting.matrix for sensor, mounting in self.mountings.items()
+                           if not mounting.identity}
 
     def sample(self, truth) -> Readings:
         """Return the readings for a PlantTruth (its beta, omega, omega_dot and base motion)."""
@@ -108,5 +127,8 @@ class SensorSimulator:
                                       truth.base_vertical_acceleration)
         noise = self._sigmas * self._rng.standard_normal(9)
         gyro = np.array((0.0, truth.omega + self.gyro_bias, 0.0))
-        return Readings(front=front + noise[0:3], rear=rear + noise[3:6], gyro=gyro + noise[6:9],
-                        accel_variance=self.accel_sigma ** 2, gyro_variance=self.gyro_sigma ** 2)
+        body = {'front': front + noise[0:3], 'rear': rear + noise[3:6], 'gyro': gyro + noise[6:9]}
+        for sensor, matrix in self._to_sensor.items():
+            body[sensor] = body[sensor] @ matrix
+        return Readings(**body, accel_variance=self.accel_sigma ** 2,
+                        gyro_variance=self.gyro_sigma ** 2)
