@@ -12,7 +12,19 @@ used. The future check is skipped while the node clock reads zero (use_sim_time 
 (negative or non-finite diagonal element) reaches the estimator, which publishes INVALID with the
 reason, and is counted as 'flagged'. A covariance marked unknown, element 0 = -1 or all zero
 (REP-145), is replaced by `accel_noise_variance` / `gyro_noise_variance` on each axis and counted;
-the status is not affected. Only angular_velocity.y of the gyro is used.
+the status is not affected.
+
+Mounting: each reading is rotated into vdi_body first, v_body = R v_sensor with R of
+`front_rotation`, `rear_rotation`, `gyro_rotation` (vdi_common.mounting), and so is its
+covariance, R Sigma R^T; a change applies from the next message. The gyro's pitch rate is then
+(R omega)_y: an unrotated gyro uses only angular_velocity.y. The estimators take per-axis
+variances, so only the diagonal of the rotated covariance is used: this neglects the correlation
+between body axes that a sensor with unequal (or correlated) axis noise gets from a rotation; for
+equal noise on every axis, the usual datasheet case, R Sigma R^T = Sigma and nothing is lost.
+The accelerometer and gyro biases are subtracted after the rotation, in vdi_body.
+A rotation that is wrong or not configured is flagged by `mounting_check.MountingMonitor` (the
+rigid-body consistency of the last 0.5 s of body-frame readings): DEGRADED with the failing
+checks named, counted per check, and described in /diagnostics ('mounting').
 
 Synchronization is `sync.StampSynchronizer` (`sync_tolerance`, `gyro_timeout`, and `max_future`
 as its tolerance of a stamp ahead of the other inputs): duplicate, out-of-order, future,
@@ -23,7 +35,8 @@ synchronizer and the estimator start afresh.
 Output: one vdi_msgs/Inclination per synchronized set, stamped with the front stamp, frame
 `body_frame_id`; status and message come from the estimator (estimate.py): INVALID for
 non-finite readings, invalid variances, g_tilde < min_g_tilde; DEGRADED for a stale gyro (no gyro
-sample within gyro_timeout: theta_dot from the accelerometers) and out-of-plane motion. Geometry
+sample within gyro_timeout: theta_dot from the accelerometers), out-of-plane motion and readings
+inconsistent with the mounting (added by the node, after the estimator's reasons). Geometry
 faults are parameter errors: rejected at start-up (exit 2) and at run time. An accelerometer that
 is silent gives no sets, hence no inclination; /diagnostics says which.
 
@@ -50,6 +63,7 @@ refused, and so is a second request while one is running.
 """
 
 from collections import Counter
+from dataclasses import replace
 from functools import partial
 import math
 import time
@@ -66,6 +80,7 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 from vdi_common.activity import Activity
 from vdi_common.diagnostics import DiagnosticsPublisher
+from vdi_common.mounting import Mounting
 from vdi_common.node_main import run_node
 from vdi_common.parameters import ParameterTable
 from vdi_common.qos import quiet_subscription, sensor_data_qos
@@ -77,6 +92,7 @@ from vdi_estimator.imu_wire import imu_values, LINEAR_ACCELERATION
 from vdi_estimator.imu_wire import LINEAR_ACCELERATION_COVARIANCE, NotLittleEndianCdr
 from vdi_estimator.imu_wire import read_imu, unknown_covariance
 from vdi_estimator.inclination import INCLINATION_FIELDS
+from vdi_estimator.mounting_check import CHECKS, mounting_message, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_KEYS
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA, SYNC_KEYS
 from vdi_estimator.sync import DROP_REASONS, SOURCES
@@ -99,6 +115,7 @@ class EstimatorNode(Node):
         self._table = ParameterTable(ESTIMATOR_SCHEMA)
         values = self._table.declare(self)
         self._estimator = self._sync = self._estimator_args = self._sync_args = None
+        self._mountings = self._monitor = self._monitor_args = None
         self._retired_drops = Counter()
         self._message = Inclination()
         self._apply(values)
@@ -159,6 +176,15 @@ class EstimatorNode(Node):
             self._sync = build_synchronizer(values)
             self._sync_args = sync_args
         self._message.header.frame_id = values['body_frame_id']
+        mountings = {source: Mounting(values[f'{source}_rotation']) for source in SOURCES}
+        monitor_args = ([m.rpy for m in mountings.values()], values['sensor_distance'],
+                        values['sensor_baseline'])
+        if monitor_args != self._monitor_args:
+            self._mountings = mountings
+            self._monitor = MountingMonitor((values['sensor_distance'],
+                                             values['sensor_baseline']))
+            self._monitor_args = monitor_args
+            self._mounting_failed = ()
 
     def _retire_synchronizer(self):
         """Keep the drop counts of the synchronizer about to be replaced."""
@@ -185,12 +211,18 @@ class EstimatorNode(Node):
         reading = values[LINEAR_ACCELERATION:LINEAR_ACCELERATION + 3]
         if not math.isfinite(reading[0] + reading[1] + reading[2]):
             self._flag(source, 'nonfinite_value', f'non-finite acceleration {reading}')
-        variance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9:4]
+        mounting = self._mountings[source]
+        covariance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9]
+        variance = covariance[0::4]
         if unknown_covariance(variance):
             self._activity.count(('flagged', source, 'unknown_covariance'))
-            variance = self._accel_default
+            variance = self._accel_default   # equal on every axis: any frame
         elif not (min(variance) >= 0.0 and math.isfinite(sum(variance))):
             self._flag(source, 'bad_covariance', f'invalid covariance diagonal {variance}')
+        elif not mounting.identity:
+            variance = mounting.covariance_to_body(covariance)[0::4]
+        if not mounting.identity:
+            reading = mounting.to_body(reading)
         self._push(source, stamp, (reading, variance))
 
     def _on_gyro(self, source, data):
@@ -198,17 +230,27 @@ class EstimatorNode(Node):
         if sample is None:
             return
         stamp, values = sample
-        rate = values[ANGULAR_VELOCITY + 1]
+        mounting = self._mountings[source]
+        rates = values[ANGULAR_VELOCITY:ANGULAR_VELOCITY + 3]
+        covariance = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9]
+        diagonal = covariance[0::4]
+        known = not unknown_covariance(diagonal)
+        if not mounting.identity:
+            rates = mounting.to_body(rates)
+            if known and min(diagonal) >= 0.0 and math.isfinite(sum(diagonal)):
+                diagonal = mounting.covariance_to_body(covariance)[0::4]
+        rate = rates[1]
         if not math.isfinite(rate):
             self._flag(source, 'nonfinite_value', f'non-finite pitch rate {rate}')
-        diagonal = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9:4]
         variance = diagonal[1]
-        if unknown_covariance(diagonal):
+        if not known:
             self._activity.count(('flagged', source, 'unknown_covariance'))
             variance = self._gyro_default
+            diagonal = (variance,) * 3
         elif not (variance >= 0.0 and math.isfinite(variance)):
             self._flag(source, 'bad_covariance', f'invalid pitch rate variance {variance}')
-        self._push(source, stamp, (rate, variance))
+        # The estimators take (rate, variance); the monitor the whole body-frame rate.
+        self._push(source, stamp, (rate, variance, (rates, diagonal)))
 
     def _accept(self, source, data):
         """Return ((sec, nanosec), values) of a serialized Imu if it is acceptable, else None."""
@@ -282,9 +324,9 @@ class EstimatorNode(Node):
         (sec, nanosec), (front, front_variance) = sample_set.front
         rear, rear_variance = sample_set.rear[1]
         if sample_set.gyro_valid:
-            rate, rate_variance = sample_set.gyro[1]
+            rate, rate_variance, body_rates = sample_set.gyro[1]
         else:
-            rate = rate_variance = None
+            rate = rate_variance = body_rates = None
         # Equal variances everywhere (the usual case) take the estimator's scalar fast path.
         if front_variance == rear_variance and front_variance.count(front_variance[0]) == 3:
             accel_variance = front_variance[0]
@@ -292,6 +334,8 @@ class EstimatorNode(Node):
             accel_variance = (front_variance, rear_variance)
         estimate = self._estimator.update(sample_set.stamp, front, rear, rate, accel_variance,
                                           rate_variance, sample_set.gyro_valid)
+        estimate = self._check_mounting(sample_set.stamp, front, front_variance, rear,
+                                        rear_variance, body_rates, estimate)
         msg = self._message
         msg.header.stamp.sec = sec
         msg.header.stamp.nanosec = nanosec
@@ -304,8 +348,24 @@ class EstimatorNode(Node):
             self._log_status_change(estimate)
         if self._calibration is not None and self._calibration.add(
                 sample_set.stamp, sample_set.front[1], sample_set.rear[1],
-                sample_set.gyro[1] if sample_set.gyro_valid else None):
+                sample_set.gyro[1][:2] if sample_set.gyro_valid else None):
             self._finish_calibration(True)
+
+    def _check_mounting(self, t, front, front_variance, rear, rear_variance, body_rates,
+                        estimate):
+        """Return the estimate, DEGRADED with the reason if the mounting looks wrong."""
+        failed = self._monitor.update(t, front, rear, front_variance, rear_variance, body_rates)
+        self._mounting_failed = failed
+        if not failed:
+            return estimate
+        for check in failed:
+            self._activity.count(('mounting', check))
+        if estimate.status == STATUS_INVALID:
+            return estimate
+        message = mounting_message(failed)
+        if estimate.status == STATUS_DEGRADED:
+            message = f'{estimate.message}; {message}'
+        return replace(estimate, status=STATUS_DEGRADED, message=message)
 
     def _log_status_change(self, estimate):
         text = STATUS_NAMES[estimate.status]
@@ -410,6 +470,10 @@ class EstimatorNode(Node):
                 values[f'{topic} flagged {reason}'] = counts['flagged', source, reason]
         values['calibration'] = ('idle' if self._calibration is None
                                  else f'{self._calibration.kind} running')
+        values['mounting'] = (self._monitor.details if self._mounting_failed
+                              else 'consistent')
+        for check in CHECKS:
+            values[f'mounting {check} failed (sets)'] = counts['mounting', check]
         level, message = self._summary(
             silent, period.changes['dropped'] + period.changes['problems'])
         return level, message, values

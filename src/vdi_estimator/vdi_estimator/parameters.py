@@ -6,6 +6,7 @@ harness twin of a ROS run and the offline tools resolve parameter files against 
 builders turn resolved values into the estimator and the synchronizer, the same for all.
 """
 
+from vdi_common.mounting import mounting_parameters
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_estimator import ESTIMATOR_MODES, make_estimator
 from vdi_estimator.closed_form import CENTRIPETAL_SOURCES
@@ -52,6 +53,7 @@ def check_estimator_parameters(values):
 
 ESTIMATOR_SCHEMA = Schema([
     *SHARED_PARAMETERS,
+    *mounting_parameters(read_only=False),
     Parameter('mode', 'closed_form', 'estimator: closed form (paper) or fused',
               choices=ESTIMATOR_MODES),
     Parameter('centripetal_source', 'accelerometers',

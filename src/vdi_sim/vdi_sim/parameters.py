@@ -10,7 +10,7 @@ from dataclasses import replace
 import math
 
 from vdi_common.actuation import ACTUATIONS
-from vdi_common.mounting import mounting_parameters, MOUNTED_SENSORS
+from vdi_common.mounting import MOUNTED_SENSORS, mounting_parameters
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_sim.plant import Plant, PlantParams
 from vdi_sim.profiles import make_profile, PROFILE_KINDS

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from vdi_common.mounting import Mounting, MOUNTED_SENSORS
+from vdi_common.mounting import MOUNTED_SENSORS, Mounting
 
 DEFAULT_ACCEL_NOISE_DENSITY = 1.57e-3  # m/s^2/sqrt(Hz), ADXL213 160 ug/sqrt(Hz)
 DEFAULT_GYRO_NOISE_DENSITY = 2.62e-4  # rad/s/sqrt(Hz), ADXRS450 0.015 deg/s/sqrt(Hz)
