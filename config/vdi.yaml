@@ -7,6 +7,13 @@
     sensor_distance: 2.0       # l, m: base O to the sensor point P along the body
     sensor_baseline: 0.25      # d, m: front to rear accelerometer across the body
     gravity: 9.81              # m/s^2
+    # Sensor frames in vdi_body: [roll, pitch, yaw] rad, R = Rz(yaw) Ry(pitch) Rx(roll),
+    # v_body = R v_sensor. The sim publishes its readings rotated by them (read-only there), the
+    # estimator rotates them back (settable at run time); a real robot's come from
+    # calibrate_mounting.
+    front_rotation: [0.0, 0.0, 0.0]
+    rear_rotation: [0.0, 0.0, 0.0]
+    gyro_rotation: [0.0, 0.0, 0.0]
 
 # vdi_sim: real_time_factor, lockstep, lockstep_timeout, effort_timeout and paused can be set at
 # run time; the others are read-only.

@@ -31,6 +31,7 @@ from vdi_estimator.estimate import geometry_lengths
 
 MIN_REST = 1.0             # s of rest at the start
 MOTION_RATE = 0.02         # rad/s above the rest noise: the body moves
+REST_ACCEL = 0.1           # m/s^2: the std of a resting accelerometer (noise) stays below
 MIN_PITCH_RMS = math.radians(2.0)   # RMS pitch from the rest attitude while pitching
 MAX_OFF_AXIS = 0.1         # RMS rate off the principal axis / on it: more is a roll or a yaw
 SIGN_SIGMAS = 5.0          # a sign decided by a correlation needs this many standard errors
@@ -79,11 +80,17 @@ def _least_rotation(a, b):
     return np.eye(3) + s * cross + (1.0 - c) * cross @ cross
 
 
-def _rest_length(t, gyro):
+def _rest_length(t, gyro, accelerations):
     """Return the number of samples of the initial rest: until the gyro leaves its rest noise."""
     first = t <= t[0] + MIN_REST
     if t[-1] - t[0] < MIN_REST or first.sum() < 10:
         raise MountingCalibrationError(f'session shorter than {MIN_REST} s of rest')
+    spread = max(float(gyro[first].std(axis=0).max()) / MOTION_RATE,
+                 *(float(f[first].std(axis=0).max()) / REST_ACCEL for f in accelerations))
+    if spread > 1.0:
+        raise MountingCalibrationError(
+            f'no rest at the start: hold the body upright and still for at least {MIN_REST} s '
+            'before pitching it')
     bias = gyro[first].mean(axis=0)
     deviation = np.linalg.norm(gyro - bias, axis=1)
     smooth = max(1, int(round(0.1 * first.sum() / MIN_REST)))
@@ -130,7 +137,7 @@ def calibrate_mounting(t, front, rear, gyro, geometry=(2.0, 0.25), gravity=9.81,
         raise MountingCalibrationError('non-finite samples in the session')
     if np.any(np.diff(t) <= 0.0):
         raise MountingCalibrationError('sample times do not increase')
-    rest = _rest_length(t, readings['gyro'])
+    rest = _rest_length(t, readings['gyro'], (readings['front'], readings['rear']))
     moving = slice(rest, None)
     bias = readings['gyro'][:rest].mean(axis=0)
     rates = readings['gyro'] - bias
