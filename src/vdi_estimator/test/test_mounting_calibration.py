@@ -18,7 +18,8 @@ Y = np.array([0.0, 1.0, 0.0])
 
 def random_rotations(rng):
     """One acceptance set: roll, pitch within +-90 deg, yaw within +-180 deg, per sensor."""
-    return {sensor: [rng.uniform(-math.pi / 2, math.pi / 2), rng.uniform(-math.pi / 2, math.pi / 2),
+    half = math.pi / 2
+    return {sensor: [rng.uniform(-half, half), rng.uniform(-half, half),
                      rng.uniform(-math.pi, math.pi)] for sensor in ('front', 'rear', 'gyro')}
 
 
