@@ -19,10 +19,11 @@ breaks them: a gyro with E_yy < cos(GYRO_TOLERANCE) puts the pitch rate on x or 
 accelerometer rotated relative to the other puts (E - I) f, about g sin(angle) for a tilt of the
 rotation axis from the specific force, into zeta1; both rotated alike turn zeta1 itself (by a
 pitch alpha: d omega_dot sin(alpha) into the centripetal residual; a yaw of 180 deg reverses
--d omega^2 and the angular acceleration, and theta's sign). `MountingMonitor` keeps the last
-WINDOW s (at least MIN_SAMPLES sets) and fails a check while its mean square exceeds the noise
-(K_SIGMAS, from the reported variances) plus a floor for real-robot tolerances; each sample's
-square is capped, so one spike cannot fail a window. The first verdict comes after MIN_SAMPLES
+-d omega^2 and the angular acceleration, and theta's sign). `MountingMonitor` averages over
+about WINDOW s (exponential means of time constant WINDOW / 2: a few float operations a set)
+and fails a check while its mean square exceeds the noise (K_SIGMAS, from the reported variances
+and the means' effective sample count) plus a floor for real-robot tolerances; each sample's
+square is capped, so one spike cannot fail the mean. The first verdict comes after MIN_SAMPLES
 sets (0.2 s at 100 Hz, 2 s at 10 Hz). A body tilted sideways (a roll of the mounting about x_b
 or z_b turning g onto y_b) is the estimator's out-of-plane check (|f_y|, per sample).
 
@@ -35,13 +36,12 @@ does not move at all (nothing then tells a rotation from a tilt). `calibrate_mou
 (mounting_calibration.py) is what removes these.
 """
 
-from collections import deque
 import math
 
 from vdi_estimator.estimate import geometry_lengths
 
-WINDOW = 0.5               # s of samples in the consistency statistics ...
-MIN_SAMPLES = 20           # ... but at least this many (and no verdict on fewer)
+WINDOW = 0.5               # s: the means average about this span of samples ...
+MIN_SAMPLES = 20           # ... and give no verdict on fewer sets than this
 K_SIGMAS = 6.0             # noise margin of each statistic (false alarm < 1e-8 per test)
 # g sin(1 deg): a 1 deg relative rotation of one accelerometer moves this much of g into zeta1,
 # which the lever arm l/d turns into 1.4 m/s^2 of g_tilde (l/d = 8): worth flagging.
@@ -49,7 +49,7 @@ ACCEL_PAIR_FLOOR = 0.17    # m/s^2, RMS of the zeta1 residuals tolerated
 GYRO_TOLERANCE = math.radians(10.0)   # off-axis share of the rate tolerated (1.5 % rate error)
 GYRO_FLOOR = 0.02          # rad/s, RMS off-axis rate tolerated (a real body yaws and rolls a bit)
 # A sample's square enters the means clipped at OUTLIER_CAP^2 times its limit: one spike (a shock,
-# a glitch) cannot fail a window, a wrong mounting (every sample off) still does.
+# a glitch) cannot fail a mean, a wrong mounting (every sample off) still does.
 OUTLIER_CAP = 3.0
 # Angular acceleration: blocks of BLOCK s; per block a = change of omega_g, b = integral of
 # -zeta1_z / d. A right mounting gives a = b (slope 1; the effort's steps between samples shift
@@ -57,46 +57,55 @@ OUTLIER_CAP = 3.0
 BLOCK = 0.05
 REVERSED_SLOPE = 0.5
 MIN_BLOCKS = 4
+# Sets closer than this to the previous one used are skipped (their verdict is the previous
+# one): above 200 Hz the statistics are no better for more samples, only dearer.
+MIN_INTERVAL = 0.005      # s
 
 MSG_MOUNTING = 'mounting: readings inconsistent with the configured *_rotation'
 CHECKS = ('centripetal', 'lateral', 'gyro_off_axis', 'angular_acceleration', 'upright')
 
 
-class _WindowSums:
-    """Running sums of rows of floats over the last `window` s, at least MIN_SAMPLES rows."""
+class _Means:
+    """
+    Exponential means of a few quantities, time constant WINDOW / 2, from stamped samples.
 
-    def __init__(self, width, window, minimum=MIN_SAMPLES):
-        self._window = window
-        self._minimum = minimum
-        self._rows = deque()
-        self.sums = [0.0] * width
+    The first samples enter as a plain mean (no start-up bias); `weight_squares` is the sum of
+    the squared weights, 1 / (effective sample count): the variance of a mean of white samples
+    of variance v is v weight_squares.
+    """
 
-    def clear(self):
-        self._rows.clear()
-        self.sums = [0.0] * len(self.sums)
+    def __init__(self, width, window):
+        self._time_constant = 0.5 * window
+        self._width = width
+        self.reset()
 
-    def __len__(self):
-        return len(self._rows)
+    def reset(self):
+        self.values = [0.0] * self._width
+        self.count = 0
+        self.weight_squares = 0.0
+        self._t = None
 
     def add(self, t, row):
-        self._rows.append((t, row))
-        self.sums = [s + v for s, v in zip(self.sums, row)]
-        while len(self._rows) > self._minimum and self._rows[0][0] <= t - self._window:
-            old = self._rows.popleft()[1]
-            self.sums = [s - v for s, v in zip(self.sums, old)]
-
-    def means(self):
-        n = len(self._rows)
-        return [s / n for s in self.sums] if n >= self._minimum else None
+        self.count += 1
+        gain = 1.0 / self.count
+        if self._t is not None and t > self._t:
+            gain = max(gain, 1.0 - math.exp((self._t - t) / self._time_constant))
+        self._t = t
+        keep = 1.0 - gain
+        self.weight_squares = keep * keep * self.weight_squares + gain * gain
+        values = self.values
+        for i, x in enumerate(row):
+            values[i] += gain * (x - values[i])
 
 
 def _capped(square, limit):
-    return min(square, OUTLIER_CAP * OUTLIER_CAP * limit)
+    cap = OUTLIER_CAP * OUTLIER_CAP * limit
+    return square if square < cap else cap
 
 
 class MountingMonitor:
     """
-    The consistency statistics of the last WINDOW s and the checks they fail, if any.
+    The consistency statistics of about the last WINDOW s and the checks they fail, if any.
 
     Feed every synchronized set to `update`, in time order. `details` describes the latest
     failure with its figures (for diagnostics; the failing names stay stable for the status).
@@ -105,22 +114,40 @@ class MountingMonitor:
     def __init__(self, geometry, window=WINDOW):
         """Take the geometry ((l, d) or an object with them, as the estimators) and WINDOW."""
         self._l, self._d = geometry_lengths(geometry)
-        # r_x^2, var r_x, r_y^2, var r_y (capped squares)
-        self._pair = _WindowSums(4, window)
-        # off-axis rate^2 (capped), its variance, total rate^2, g~ cos(theta), its variance
-        self._gyro = _WindowSums(5, window)
-        # Blocks: a b, b^2, variance of a
-        self._blocks = _WindowSums(3, window, MIN_BLOCKS)
+        self._lateral = _Means(2, window)      # zeta1_y^2 (capped), its variance
+        # centripetal residual^2 (capped), its variance, off-axis rate^2 (capped), its variance,
+        # total rate^2, g~ cos(theta), its variance
+        self._gyro = _Means(7, window)
+        self._blocks = _Means(3, window)       # a b, b^2, variance of a
         self.reset()
 
     def reset(self):
         """Forget every sample (a restart, or a new mounting configuration)."""
-        self._pair.clear()
-        self._gyro.clear()
-        self._blocks.clear()
+        for means in (self._lateral, self._gyro, self._blocks):
+            means.reset()
         self._block = None   # (start t, omega at start, its variance, integral so far)
         self._last = None    # (t, omega_dot) of the previous set with a gyro
-        self.details = ''
+        self._failure = None
+        self._used = None    # t of the latest set used
+        self._verdict_of_used = ()
+
+    @property
+    def details(self):
+        """Return the latest failure with its figures, '' if none yet."""
+        if self._failure is None:
+            return ''
+        lateral, (centripetal, off, total, upright), slope = self._failure
+        words = {
+            'lateral': f'front - rear lateral residual {lateral[0]:.3g} m/s^2 RMS > '
+                       f'{lateral[1]:.3g}',
+            'centripetal': f'front - rear centripetal residual {centripetal[0]:.3g} m/s^2 RMS > '
+                           f'{centripetal[1]:.3g}',
+            'gyro_off_axis': f'gyro off-axis rate {off[0]:.3g} rad/s RMS of {total:.3g} > '
+                             f'{off[1]:.3g}',
+            'upright': f'g_tilde cos(theta) {upright:.3g} m/s^2 < 0: upside down',
+            'angular_acceleration': f'gyro rate change against the accelerometers: slope '
+                                    f'{slope:.2f}, reversed'}
+        return '; '.join(words[name] for name in self._failed)
 
     def update(self, t, front, rear, front_variance, rear_variance, gyro):
         """
@@ -130,31 +157,33 @@ class MountingMonitor:
         (omega_body [x, y, z], variances [x, y, z]). Non-finite input is skipped (the estimator
         flags it).
         """
+        if self._used is not None and 0.0 <= t - self._used < MIN_INTERVAL:
+            return self._verdict_of_used
         d = self._d
-        z1x, z1y, z1z = (f - r for f, r in zip(front, rear))
+        z1x, z1y, z1z = front[0] - rear[0], front[1] - rear[1], front[2] - rear[2]
         var_x = front_variance[0] + rear_variance[0]
         var_y = front_variance[1] + rear_variance[1]
         var_z = front_variance[2] + rear_variance[2]
         if not math.isfinite(z1x + z1y + z1z + var_x + var_y + var_z):
             return ()
         floor = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
-        lateral = _capped(z1y * z1y, floor + K_SIGMAS * K_SIGMAS * var_y)
+        k2 = K_SIGMAS * K_SIGMAS
+        self._used = t
+        self._lateral.add(t, (_capped(z1y * z1y, floor + k2 * var_y), var_y))
         if gyro is None:
             self._block = self._last = None
-            self._pair.add(t, (0.0, 0.0, lateral, var_y))
             return self._verdict()
         (wx, wy, wz), (vx, vy, vz) = gyro
         if not math.isfinite(wx + wy + wz + vx + vy + vz):
             return ()
         r_x = z1x + d * wy * wy
         var_r_x = var_x + (2.0 * d * wy) ** 2 * vy
-        self._pair.add(t, (_capped(r_x * r_x, floor + K_SIGMAS * K_SIGMAS * var_r_x), var_r_x,
-                           lateral, var_y))
-        total = wx * wx + wy * wy + wz * wz
-        off_limit = (GYRO_FLOOR ** 2 + math.sin(GYRO_TOLERANCE) ** 2 * total
-                     + K_SIGMAS * K_SIGMAS * (vx + vz))
-        upright = 0.5 * (front[2] + rear[2]) + self._l * wy * wy
-        self._gyro.add(t, (_capped(wx * wx + wz * wz, off_limit), vx + vz, total, upright,
+        off = wx * wx + wz * wz
+        total = off + wy * wy
+        off_limit = GYRO_FLOOR ** 2 + math.sin(GYRO_TOLERANCE) ** 2 * total + k2 * (vx + vz)
+        self._gyro.add(t, (_capped(r_x * r_x, floor + k2 * var_r_x), var_r_x,
+                           _capped(off, off_limit), vx + vz, total,
+                           0.5 * (front[2] + rear[2]) + self._l * wy * wy,
                            0.25 * var_z + (2.0 * self._l * wy) ** 2 * vy))
         self._add_angular_acceleration(t, wy, vy, -z1z / d)
         return self._verdict()
@@ -169,49 +198,51 @@ class MountingMonitor:
         if t - start < BLOCK:
             self._block = (start, omega0, var0, integral)
             return
-        a = omega - omega0
-        self._blocks.add(t, (a * integral, integral * integral, var0 + var_omega))
+        self._blocks.add(t, ((omega - omega0) * integral, integral * integral, var0 + var_omega))
         self._block = (t, omega, var_omega, 0.0)
 
     def _verdict(self):
-        failed, reasons = [], []
-        means = self._pair.means()
-        if means:
-            sq_x, var_x, sq_y, var_y = means
-            n = len(self._pair)
-            for name, sq, var in (('centripetal', sq_x, var_x), ('lateral', sq_y, var_y)):
-                # mean(r^2) of n Gaussian samples: mean var, standard deviation var sqrt(2/n).
-                limit = ACCEL_PAIR_FLOOR ** 2 + var * (1.0 + K_SIGMAS * math.sqrt(2.0 / n))
-                if sq > limit:
-                    failed.append(name)
-                    reasons.append(f'front - rear {name} residual {math.sqrt(sq):.3g} m/s^2 '
-                                   f'RMS > {math.sqrt(limit):.3g}')
-        means = self._gyro.means()
-        if means:
-            off, var, total, upright, var_upright = means
-            n = len(self._gyro)
-            # Two axes: mean(off^2) has standard deviation var / sqrt(n).
+        failed = []
+        lateral = centripetal = off_axis = (0.0, 0.0)
+        total = upright = slope = 0.0
+        means = self._lateral
+        if means.count >= MIN_SAMPLES:
+            square, var = means.values
+            # mean(r^2) of Gaussian r: mean var, standard deviation var sqrt(2 weight_squares).
+            limit = ACCEL_PAIR_FLOOR ** 2 + var * (1.0 + K_SIGMAS * math.sqrt(
+                2.0 * means.weight_squares))
+            if square > limit:
+                failed.append('lateral')
+                lateral = (math.sqrt(square), math.sqrt(limit))
+        means = self._gyro
+        if means.count >= MIN_SAMPLES:
+            square, var, off, var_off, total, upright, var_upright = means.values
+            spread = math.sqrt(means.weight_squares)
+            limit = ACCEL_PAIR_FLOOR ** 2 + var * (1.0 + K_SIGMAS * math.sqrt(2.0) * spread)
+            if square > limit:
+                failed.append('centripetal')
+                centripetal = (math.sqrt(square), math.sqrt(limit))
+            # Two axes: mean(off^2) has standard deviation var_off sqrt(weight_squares).
             limit = (GYRO_FLOOR ** 2 + math.sin(GYRO_TOLERANCE) ** 2 * total
-                     + var * (1.0 + K_SIGMAS / math.sqrt(n)))
+                     + var_off * (1.0 + K_SIGMAS * spread))
             if off > limit:
                 failed.append('gyro_off_axis')
-                reasons.append(f'gyro off-axis rate {math.sqrt(off):.3g} rad/s RMS of '
-                               f'{math.sqrt(total):.3g} > {math.sqrt(limit):.3g}')
-            if upright < -K_SIGMAS * math.sqrt(max(var_upright, 0.0) / n):
+                off_axis = (math.sqrt(off), math.sqrt(limit))
+            if upright < -K_SIGMAS * spread * math.sqrt(max(var_upright, 0.0)):
                 failed.append('upright')
-                reasons.append(f'g_tilde cos(theta) {upright:.3g} m/s^2 < 0: upside down')
-        means = self._blocks.means()
-        if means:
-            ab, bb, var_a = means
-            n = len(self._blocks)
-            # sum(a b) = slope sum(b^2) + noise of standard deviation sigma_a sqrt(sum(b^2)).
-            if ab * n < -REVERSED_SLOPE * bb * n - K_SIGMAS * math.sqrt(var_a * bb * n):
+        means = self._blocks
+        if means.count >= MIN_BLOCKS:
+            ab, bb, var_a = means.values
+            # mean(a b) = slope mean(b^2) + noise of standard deviation
+            # sigma_a sqrt(mean(b^2) weight_squares).
+            if ab < -REVERSED_SLOPE * bb - K_SIGMAS * math.sqrt(var_a * bb * means.weight_squares):
                 failed.append('angular_acceleration')
-                reasons.append(f'gyro rate change against the accelerometers: slope '
-                               f'{ab / bb:.2f}, reversed')
+                slope = ab / bb
+        self._verdict_of_used = tuple(failed)
         if failed:
-            self.details = '; '.join(reasons)
-        return tuple(failed)
+            self._failed = self._verdict_of_used
+            self._failure = (lateral, (centripetal, off_axis, math.sqrt(total), upright), slope)
+        return self._verdict_of_used
 
 
 def mounting_message(failed):
