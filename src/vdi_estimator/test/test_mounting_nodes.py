@@ -30,8 +30,12 @@ from vdi_sim.sensors import Geometry, specific_forces
 from vdi_sim.sim_node import SimNode
 
 SENSORS = ('front', 'rear', 'gyro')
-FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
+FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
+# phi = acos(g / g_tilde) has an infinite slope at g_tilde = g: a rounding of g_tilde by
+# 1e-15 relative (the rotation's) is sqrt(2e-15) = 4.5e-8 rad of phi (and beta = theta + phi).
+TILT_FIELDS = ('phi', 'beta')
+TILT_TOLERANCE = 1e-7
 
 
 def acceptance_sets(count=20, seed=13):
@@ -108,14 +112,16 @@ def test_rotated_readings_give_the_unrotated_inclination(bench, noise):
     rng = np.random.default_rng(4)
     # Unequal axis noise in vdi_body, so that the rotated covariances have off-diagonal terms.
     covariances = [np.diag([1.1e-4, 1.3e-4, 1.2e-4])] * 2 + [np.diag([3.0e-6, 3.4e-6, 3.8e-6])]
+    bench.feed(bench.samples(3))   # the node's history: the reference starts from it
+    expected = make_estimator('closed_form', geometry=(2.0, 0.25))
     for rotations in acceptance_sets():
+        # Set at run time: applies from the next message.
         assert bench.node.set_parameters([
             Parameter(f'{source}_rotation', value=rotations[source])
             for source in SENSORS])[0].successful
         rows = body_stream(20, rng, bench.next_stamp, noise)
-        bench.next_stamp += 1.0   # a gap: each set starts afresh in the estimator's history
+        bench.next_stamp += 20 * PERIOD
         messages = feed(bench, rows, covariances, rotations)
-        expected = make_estimator('closed_form', geometry=(2.0, 0.25))
         variances = [np.diag(c) for c in covariances[:2]]
         for msg, (t, front, rear, gyro) in zip(messages, zip(*rows)):
             estimate = expected.update(t, front, rear, gyro[1], variances,
@@ -124,6 +130,9 @@ def test_rotated_readings_give_the_unrotated_inclination(bench, noise):
             np.testing.assert_allclose([getattr(msg, name) for name in FIELDS],
                                        [getattr(estimate, name) for name in FIELDS],
                                        rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose([getattr(msg, name) for name in TILT_FIELDS],
+                                       [getattr(estimate, name) for name in TILT_FIELDS],
+                                       atol=TILT_TOLERANCE)
     bench.node.set_parameters([Parameter(f'{source}_rotation', value=[0.0] * 3)
                                for source in SENSORS])
 
@@ -167,7 +176,7 @@ def run_nodes(rotations, samples=300):
                                          QoSProfile(depth=10000))
             # Paused until matched, so that both runs start with sample 0.
             sim = SimNode(context=context, parameter_overrides=rotation_parameters + [
-                Parameter('publish_clock', value=True), Parameter('real_time_factor', value=5.0),
+                Parameter('publish_clock', value=True), Parameter('real_time_factor', value=1.0),
                 Parameter('seed', value=3), Parameter('paused', value=True)])
             for node in (estimator, listener, sim):
                 executor.add_node(node)
@@ -204,4 +213,7 @@ def test_sim_and_estimator_with_the_same_rotations_equal_the_unrotated_run():
             np.testing.assert_allclose(
                 [getattr(rotated[stamp], name) for name in FIELDS],
                 [getattr(plain[stamp], name) for name in FIELDS], rtol=1e-9, atol=1e-11)
+            np.testing.assert_allclose(
+                [getattr(rotated[stamp], name) for name in TILT_FIELDS],
+                [getattr(plain[stamp], name) for name in TILT_FIELDS], atol=TILT_TOLERANCE)
             assert rotated[stamp].status == plain[stamp].status

@@ -2,7 +2,8 @@
 ROS 2 node vdi_sim: the simulated pendulum, its VDI sensors and ground truth (ros-api.md).
 
 Publishes ``imu/front``, ``imu/rear`` (sensor_msgs/Imu, specific force in the sensor frame),
-``gyro`` (sensor_msgs/Imu, pitch rate in angular_velocity.y), ``truth`` (vdi_msgs/PendulumState),
+``gyro`` (sensor_msgs/Imu, body rate in the sensor frame: the pitch rate in angular_velocity.y
+while gyro_rotation is zero), ``truth`` (vdi_msgs/PendulumState),
 ``/clock`` when publish_clock is true, and ``/diagnostics``; subscribes ``effort``
 (vdi_msgs/EffortCommand); serves ``sim/reset`` (vdi_msgs/srv/ResetSim). All physics is in the
 pure modules plant, profiles and sensors; this module only schedules, converts and validates.
@@ -39,6 +40,11 @@ from its stamp to the current sample) drops to zero with a warning.
 
 Fallen: once |beta| >= fall_angle the plant stops integrating; the node keeps publishing the
 readings and truth (fallen = true) and logs it once per fall; sim/reset restarts it.
+
+Mounting: front_rotation, rear_rotation and gyro_rotation place the sensor frames vdi_front,
+vdi_rear, vdi_gyro in vdi_body (vdi_common.mounting); each reading is published as
+R^T (v_body + noise), so a rotated run shares the noise realization of the unrotated one
+(sensors.SensorSimulator). The covariances are sigma^2 I, the same in every frame.
 
 Parameters: real_time_factor, lockstep, lockstep_timeout and effort_timeout can be set at run
 time; every other parameter is read-only (structural, fixed at start-up).
