@@ -83,6 +83,8 @@ def test_rotations_within_0_2_deg_and_theta_within_0_05_deg_rms(seed):
     difference = thetas(t, readings, found, sensors) - thetas(t, unrotated, {}, sensors)
     assert math.degrees(math.sqrt(np.mean(difference ** 2))) < 0.05
     assert calibration.rest_samples >= 7.5 * RATE
+    # No bias simulated: the mean of 750 rest samples, sigma 1.85e-3 rad/s / sqrt(750).
+    assert abs(calibration.pitch_rate_bias) < 5.0 * 1.85e-3 / math.sqrt(750)
 
 
 def test_gyro_in_an_imu_shares_its_rotation_and_a_wrong_claim_is_refused():

@@ -52,6 +52,7 @@ class MountingCalibration:
     rest_samples: int
     pitch_rms: float          # rad, of the pitching from the rest attitude
     gyro_bias: list           # rad/s, mean rest rate in the gyro frame
+    pitch_rate_bias: float    # rad/s, its pitch component: the estimator's gyro_bias
 
 
 def _unit(v):
@@ -186,4 +187,5 @@ def calibrate_mounting(t, front, rear, gyro, geometry=(2.0, 0.25), gravity=9.81,
                 f'gyro is not mounted in the {gyro_in} IMU')
     return MountingCalibration(
         **{f'{name}_rotation': rpy_from_matrix(matrix) for name, matrix in rotations.items()},
-        rest_samples=rest, pitch_rms=pitch_rms, gyro_bias=bias.tolist())
+        rest_samples=rest, pitch_rms=pitch_rms, gyro_bias=bias.tolist(),
+        pitch_rate_bias=float((rotations['gyro'] @ bias)[1]))

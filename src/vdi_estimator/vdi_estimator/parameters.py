@@ -73,10 +73,12 @@ ESTIMATOR_SCHEMA = Schema([
     Parameter('gyro_bias', 0.0, 'rad/s, subtracted from the pitch rate (calibrate_gyro)',
               low=-1.0, high=1.0),
     Parameter('accel_bias_front', [0.0, 0.0, 0.0],
-              'm/s^2 [x, y, z], subtracted from imu/front (calibrate_accelerometers)',
+              'm/s^2 [x, y, z] in vdi_body, subtracted from imu/front once rotated '
+              '(calibrate_accelerometers)',
               low=-5.0, high=5.0, length=3),
     Parameter('accel_bias_rear', [0.0, 0.0, 0.0],
-              'm/s^2 [x, y, z], subtracted from imu/rear (calibrate_accelerometers)',
+              'm/s^2 [x, y, z] in vdi_body, subtracted from imu/rear once rotated '
+              '(calibrate_accelerometers)',
               low=-5.0, high=5.0, length=3),
     Parameter('accel_noise_variance', 1.23e-4,
               '(m/s^2)^2 per axis, used when a message gives no covariance (ADXL213 at 100 Hz)',
