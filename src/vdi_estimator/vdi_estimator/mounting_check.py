@@ -7,9 +7,14 @@ ship motion cannot violate them):
 
 - gyro: the rate is about y_b, omega_x = omega_z = 0 (gyro_off_axis);
 - accelerometer pair: zeta1 = f_front - f_rear = (-d omega^2, 0, -d omega_dot), so
-  zeta1_x + d omega_g^2 = 0 (centripetal), zeta1_y = 0 (lateral), and the change of omega_g over
+  zeta1_x + d omega_g^2 = 0 (centripetal), and it does not follow zeta1_z (pair_pitch: both
+  accelerometers turned alike about y_b by alpha make it -tan(alpha) zeta1_z, and theta is off by
+  alpha), zeta1_y = 0 (lateral), and the change of omega_g over
   a block of BLOCK s goes with the integral of -zeta1_z / d (angular_acceleration: the slope of
   one on the other over the window is 1, a reversed sign makes it -1);
+- the pair's mean specific force stays in the x_b-z_b plane, zeta2_y = 0 (sideways: the
+  estimator's per-sample out-of-plane check over the window, with its floor, so that a mounting
+  turned about x_b or z_b while upright is named as such);
 - a body standing on its base: g_tilde cos(theta) = zeta2_z + l omega_g^2 > 0 (upright), which
   an IMU mounted upside down (roll or pitch 180 deg on every sensor) turns negative, the readings
   of a hanging pendulum that are otherwise consistent.
@@ -24,13 +29,14 @@ about WINDOW s (exponential means of time constant WINDOW / 2: a few float opera
 and fails a check while its mean square exceeds the noise (K_SIGMAS, from the reported variances
 and the means' effective sample count) plus a floor for real-robot tolerances; each sample's
 square is capped, so one spike cannot fail the mean. The first verdict comes after MIN_SAMPLES
-sets (0.2 s at 100 Hz, 2 s at 10 Hz). A body tilted sideways (a roll of the mounting about x_b
-or z_b turning g onto y_b) is the estimator's out-of-plane check (|f_y|, per sample).
+sets (0.2 s at 100 Hz, 2 s at 10 Hz).
 
 What it cannot catch: a gyro rotated about y_b alone (harmless: it measures the same rate); both
-accelerometers rotated alike about y_b by an angle alpha with d |omega_dot| sin(alpha) below
-ACCEL_PAIR_FLOOR (theta is then offset by alpha, exactly; 10 deg needs |omega_dot| > 4 rad/s^2),
-or alike about the specific force (z_b when upright) while the body hardly moves; a rotation of
+accelerometers rotated alike about y_b by an angle alpha below PAIR_PITCH_TOLERANCE, or while the
+body's angular acceleration is too small for the slope (theta is then offset by alpha, exactly;
+the slope's standard error is about 2 deg over 0.5 s of a 0.1 rad, 0.5 Hz sway, so there a turn
+under about 17 deg may take longer than 1 s), or alike about the
+specific force (z_b when upright) while the body hardly moves; a rotation of
 less than about ACCEL_PAIR_FLOOR / g = 1 deg between the accelerometers; anything on a body that
 does not move at all (nothing then tells a rotation from a tilt). `calibrate_mounting`
 (mounting_calibration.py) is what removes these.
@@ -38,7 +44,7 @@ does not move at all (nothing then tells a rotation from a tilt). `calibrate_mou
 
 import math
 
-from vdi_estimator.estimate import geometry_lengths
+from vdi_estimator.estimate import geometry_lengths, OUT_OF_PLANE_FLOOR
 
 WINDOW = 0.5               # s: the means average about this span of samples ...
 MIN_SAMPLES = 20           # ... and give no verdict on fewer sets than this
@@ -46,6 +52,9 @@ K_SIGMAS = 6.0             # noise margin of each statistic (false alarm < 1e-8 
 # g sin(1 deg): a 1 deg relative rotation of one accelerometer moves this much of g into zeta1,
 # which the lever arm l/d turns into 1.4 m/s^2 of g_tilde (l/d = 8): worth flagging.
 ACCEL_PAIR_FLOOR = 0.17    # m/s^2, RMS of the zeta1 residuals tolerated
+# Both accelerometers turned alike about y_b offset theta by that angle: tolerated up to this
+# (a 10 % error of d, with omega^2 following omega_dot, makes a slope of about 0.05).
+PAIR_PITCH_TOLERANCE = math.radians(5.0)
 GYRO_TOLERANCE = math.radians(10.0)   # off-axis share of the rate tolerated (1.5 % rate error)
 GYRO_FLOOR = 0.02          # rad/s, RMS off-axis rate tolerated (a real body yaws and rolls a bit)
 # A sample's square enters the means clipped at OUTLIER_CAP^2 times its limit: one spike (a shock,
@@ -62,7 +71,8 @@ MIN_BLOCKS = 4
 MIN_INTERVAL = 0.005      # s
 
 MSG_MOUNTING = 'mounting: readings inconsistent with the configured *_rotation'
-CHECKS = ('centripetal', 'lateral', 'gyro_off_axis', 'angular_acceleration', 'upright')
+CHECKS = ('centripetal', 'pair_pitch', 'lateral', 'sideways', 'gyro_off_axis',
+          'angular_acceleration', 'upright')
 
 
 class _Means:
@@ -114,16 +124,19 @@ class MountingMonitor:
     def __init__(self, geometry, window=WINDOW):
         """Take the geometry ((l, d) or an object with them, as the estimators) and WINDOW."""
         self._l, self._d = geometry_lengths(geometry)
-        self._lateral = _Means(2, window)      # zeta1_y^2 (capped), its variance
+        # zeta1_y^2 (capped), its variance, zeta2_y^2 (capped), its variance
+        self._lateral = _Means(4, window)
         # centripetal residual^2 (capped), its variance, off-axis rate^2 (capped), its variance,
         # total rate^2, g~ cos(theta), its variance
         self._gyro = _Means(7, window)
         self._blocks = _Means(3, window)       # a b, b^2, variance of a
+        # centripetal residual r, zeta1_z, r zeta1_z, zeta1_z^2, variance of r
+        self._pitch = _Means(5, window)
         self.reset()
 
     def reset(self):
         """Forget every sample (a restart, or a new mounting configuration)."""
-        for means in (self._lateral, self._gyro, self._blocks):
+        for means in (self._lateral, self._gyro, self._blocks, self._pitch):
             means.reset()
         self._block = None   # (start t, omega at start, its variance, integral so far)
         self._last = None    # (t, omega_dot) of the previous set with a gyro
@@ -136,10 +149,13 @@ class MountingMonitor:
         """Return the latest failure with its figures, '' if none yet."""
         if self._failure is None:
             return ''
-        lateral, (centripetal, off, total, upright), slope = self._failure
+        (lateral, sideways), (centripetal, off, total, upright), slope, turn = self._failure
         words = {
             'lateral': f'front - rear lateral residual {lateral[0]:.3g} m/s^2 RMS > '
                        f'{lateral[1]:.3g}',
+            'sideways': f'mean lateral specific force {sideways[0]:.3g} m/s^2 RMS > '
+                        f'{sideways[1]:.3g}',
+            'pair_pitch': f'front - rear pair turned about y_b by about {turn:.1f} deg',
             'centripetal': f'front - rear centripetal residual {centripetal[0]:.3g} m/s^2 RMS > '
                            f'{centripetal[1]:.3g}',
             'gyro_off_axis': f'gyro off-axis rate {off[0]:.3g} rad/s RMS of {total:.3g} > '
@@ -169,7 +185,10 @@ class MountingMonitor:
         floor = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
         k2 = K_SIGMAS * K_SIGMAS
         self._used = t
-        self._lateral.add(t, (_capped(z1y * z1y, floor + k2 * var_y), var_y))
+        z2y = 0.5 * (front[1] + rear[1])
+        self._lateral.add(t, (_capped(z1y * z1y, floor + k2 * var_y), var_y,
+                              _capped(z2y * z2y, OUT_OF_PLANE_FLOOR ** 2 + 0.25 * k2 * var_y),
+                              0.25 * var_y))
         if gyro is None:
             self._block = self._last = None
             return self._verdict()
@@ -185,6 +204,7 @@ class MountingMonitor:
                            _capped(off, off_limit), vx + vz, total,
                            0.5 * (front[2] + rear[2]) + self._l * wy * wy,
                            0.25 * var_z + (2.0 * self._l * wy) ** 2 * vy))
+        self._pitch.add(t, (r_x, z1z, r_x * z1z, z1z * z1z, var_r_x))
         self._add_angular_acceleration(t, wy, vy, -z1z / d)
         return self._verdict()
 
@@ -203,17 +223,21 @@ class MountingMonitor:
 
     def _verdict(self):
         failed = []
-        lateral = centripetal = off_axis = (0.0, 0.0)
-        total = upright = slope = 0.0
+        lateral = sideways = centripetal = off_axis = (0.0, 0.0)
+        total = upright = slope = turn = 0.0
         means = self._lateral
         if means.count >= MIN_SAMPLES:
-            square, var = means.values
+            square, var, side, var_side = means.values
             # mean(r^2) of Gaussian r: mean var, standard deviation var sqrt(2 weight_squares).
-            limit = ACCEL_PAIR_FLOOR ** 2 + var * (1.0 + K_SIGMAS * math.sqrt(
-                2.0 * means.weight_squares))
+            noise = 1.0 + K_SIGMAS * math.sqrt(2.0 * means.weight_squares)
+            limit = ACCEL_PAIR_FLOOR ** 2 + var * noise
             if square > limit:
                 failed.append('lateral')
                 lateral = (math.sqrt(square), math.sqrt(limit))
+            limit = OUT_OF_PLANE_FLOOR ** 2 + var_side * noise
+            if side > limit:
+                failed.append('sideways')
+                sideways = (math.sqrt(side), math.sqrt(limit))
         means = self._gyro
         if means.count >= MIN_SAMPLES:
             square, var, off, var_off, total, upright, var_upright = means.values
@@ -230,6 +254,18 @@ class MountingMonitor:
                 off_axis = (math.sqrt(off), math.sqrt(limit))
             if upright < -K_SIGMAS * spread * math.sqrt(max(var_upright, 0.0)):
                 failed.append('upright')
+        means = self._pitch
+        if means.count >= MIN_SAMPLES:
+            r, z, rz, zz, var = means.values
+            spread_z = zz - z * z
+            if spread_z > 0.0:
+                # Least-squares slope of r on zeta1_z and its standard error.
+                pitch_slope = (rz - r * z) / spread_z
+                limit = math.tan(PAIR_PITCH_TOLERANCE) + K_SIGMAS * math.sqrt(
+                    var * means.weight_squares / spread_z)
+                if abs(pitch_slope) > limit:
+                    failed.append('pair_pitch')
+                    turn = math.degrees(math.atan(abs(pitch_slope)))
         means = self._blocks
         if means.count >= MIN_BLOCKS:
             ab, bb, var_a = means.values
@@ -241,7 +277,8 @@ class MountingMonitor:
         self._verdict_of_used = tuple(failed)
         if failed:
             self._failed = self._verdict_of_used
-            self._failure = (lateral, (centripetal, off_axis, math.sqrt(total), upright), slope)
+            self._failure = ((lateral, sideways),
+                             (centripetal, off_axis, math.sqrt(total), upright), slope, turn)
         return self._verdict_of_used
 
 
