@@ -313,6 +313,7 @@ class EstimatorNode(Node):
                 'the estimator')
             self._sync.reset()
             self._estimator.reset()
+            self._monitor.reset()
             self._newest = dict.fromkeys(SOURCES, -math.inf)
             self._newest[source] = t
             self._jumped_back.clear()
