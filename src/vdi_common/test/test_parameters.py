@@ -8,6 +8,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
+from vdi_common.mounting import mounting_parameters
 from vdi_common.parameters import ParameterTable
 from vdi_common.schema import Parameter, ParameterError, Schema, SHARED_PARAMETERS
 import yaml
@@ -109,5 +110,7 @@ def test_resolve_ignores_names_of_other_nodes_and_gives_every_default():
 def test_shared_parameters_are_the_shared_section_of_config_yaml():
     config = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'vdi.yaml'
     shared = yaml.safe_load(config.read_text())['/**']['ros__parameters']
-    assert {row.name: row.default for row in SHARED_PARAMETERS} == shared
-    assert all(row.validate(row.default) is None for row in SHARED_PARAMETERS)
+    # The geometry, and the IMU mountings (each node declares its own rows of those).
+    rows = (*SHARED_PARAMETERS, *mounting_parameters(read_only=False))
+    assert {row.name: row.default for row in rows} == shared
+    assert all(row.validate(row.default) is None for row in rows)

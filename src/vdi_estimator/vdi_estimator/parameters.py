@@ -6,6 +6,7 @@ harness twin of a ROS run and the offline tools resolve parameter files against 
 builders turn resolved values into the estimator and the synchronizer, the same for all.
 """
 
+from vdi_common.mounting import mounting_parameters
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_estimator import ESTIMATOR_MODES, make_estimator
 from vdi_estimator.closed_form import CENTRIPETAL_SOURCES
@@ -52,6 +53,7 @@ def check_estimator_parameters(values):
 
 ESTIMATOR_SCHEMA = Schema([
     *SHARED_PARAMETERS,
+    *mounting_parameters(read_only=False),
     Parameter('mode', 'closed_form', 'estimator: closed form (paper) or fused',
               choices=ESTIMATOR_MODES),
     Parameter('centripetal_source', 'accelerometers',
@@ -71,10 +73,12 @@ ESTIMATOR_SCHEMA = Schema([
     Parameter('gyro_bias', 0.0, 'rad/s, subtracted from the pitch rate (calibrate_gyro)',
               low=-1.0, high=1.0),
     Parameter('accel_bias_front', [0.0, 0.0, 0.0],
-              'm/s^2 [x, y, z], subtracted from imu/front (calibrate_accelerometers)',
+              'm/s^2 [x, y, z] in vdi_body, subtracted from imu/front once rotated '
+              '(calibrate_accelerometers)',
               low=-5.0, high=5.0, length=3),
     Parameter('accel_bias_rear', [0.0, 0.0, 0.0],
-              'm/s^2 [x, y, z], subtracted from imu/rear (calibrate_accelerometers)',
+              'm/s^2 [x, y, z] in vdi_body, subtracted from imu/rear once rotated '
+              '(calibrate_accelerometers)',
               low=-5.0, high=5.0, length=3),
     Parameter('accel_noise_variance', 1.23e-4,
               '(m/s^2)^2 per axis, used when a message gives no covariance (ADXL213 at 100 Hz)',
