@@ -18,7 +18,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from suite import CONFIG
-from vdi_bringup.reference import flatten_parameters, node_parameters
+from vdi_analysis.parameter_files import flatten_parameters, node_parameters
 from vdi_common.testing import private_domain
 from vdi_controller.controller_node import ControllerNode
 from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA

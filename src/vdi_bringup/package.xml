@@ -14,6 +14,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>vdi_msgs</exec_depend>
+  <exec_depend>vdi_analysis</exec_depend>
   <exec_depend>vdi_sim</exec_depend>
   <exec_depend>vdi_estimator</exec_depend>
   <exec_depend>vdi_controller</exec_depend>

@@ -4,9 +4,9 @@ import math
 
 import pytest
 from rclpy.serialization import serialize_message
-from vdi_bringup.bag import BagWriter
+from vdi_analysis.bag import BagWriter
+from vdi_analysis.runs import load_run, run_summary, summarize
 from vdi_bringup.plot import main
-from vdi_bringup.runs import load_run, run_summary, summarize
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, PendulumState
 
 RATE = 100.0

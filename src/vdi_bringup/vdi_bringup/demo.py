@@ -5,9 +5,9 @@ usage: demo [torque|acceleration] [--angles DEG ...] [--duration S] [-o DIR]
 
 For each initial angle it starts the mode's system file (config/torque_demo.yaml or
 config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simulated time, as
-fast as the loop goes) with the sim's initial_beta set, records a bag of the truth, the
-inclination, the effort and the controller state, and stops when the simulated time reaches
-the duration. Then it writes the figures of every run (`plot`), runs the same scenario in the
+fast as the loop goes) with the sim's initial_beta set, records a bag of the sensor topics, the
+truth, the inclination, the effort and the controller state, and stops when the simulated time
+reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario in the
 pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a table:
 ROS run, harness, their difference, and the paper's figures. Output in DIR (default out/MODE).
 """
@@ -31,11 +31,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from tqdm import tqdm
+from vdi_analysis.runs import load_run, summarize
 from vdi_bringup.bringup import Supervisor
 from vdi_bringup.plot import write_figures
 from vdi_bringup.record import DEFAULT_QUEUE, Recorder
 from vdi_bringup.reference import scenario_from_system
-from vdi_bringup.runs import load_run, summarize
 from vdi_bringup.system import load_system
 from vdi_common.spin import spin_until
 from vdi_controller.harness import run_closed_loop
@@ -49,7 +49,12 @@ MODES = {
                      'Figs 6-8: beta 26-44 deg, F_C 0..1800 N, a_h about -5 -> 30 -> positive',
                      'beta0'),
 }
+# The sensor topics too, so that a run can be replayed (`play`) into a live estimator or run
+# through the estimator offline (`reprocess`).
 RECORDED = {
+    '/vdi/imu/front': 'sensor_msgs/msg/Imu',
+    '/vdi/imu/rear': 'sensor_msgs/msg/Imu',
+    '/vdi/gyro': 'sensor_msgs/msg/Imu',
     '/vdi/truth': 'vdi_msgs/msg/PendulumState',
     '/vdi/inclination': 'vdi_msgs/msg/Inclination',
     '/vdi/effort': 'vdi_msgs/msg/EffortCommand',
@@ -57,7 +62,7 @@ RECORDED = {
 }
 # Subscribers each topic has once every node and the recorder are in the graph.
 EXPECTED_SUBSCRIBERS = {
-    '/vdi/imu/front': 1, '/vdi/imu/rear': 1, '/vdi/gyro': 1, '/vdi/truth': 1,
+    '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/gyro': 2, '/vdi/truth': 1,
     '/vdi/inclination': 2, '/vdi/effort': 2, '/vdi/controller/state': 1,
 }
 # Time for the other processes' views of the graph to catch up with the demo's own.

@@ -20,7 +20,7 @@ import sys
 from matplotlib.figure import Figure
 import numpy as np
 
-from vdi_bringup.runs import load_run, run_summary, SETTLE_BAND
+from vdi_analysis.runs import load_run, run_summary, SETTLE_BAND
 from vdi_common.actuation import MODE_ACCELERATION
 
 TRUTH_STYLE = {'linestyle': '-', 'linewidth': 1.2}

@@ -25,7 +25,7 @@ import time
 from rclpy.qos import ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
-from vdi_bringup.bag import BagWriter, STORAGE, UnknownTypeError
+from vdi_analysis.bag import BagWriter, STORAGE, UnknownTypeError
 from vdi_bringup.message_text import message_class
 from vdi_bringup.topics import offered_qos, run_tool, subscription_qos, ToolNode
 

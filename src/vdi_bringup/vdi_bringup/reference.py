@@ -1,55 +1,19 @@
 """
 The pure-harness twin of a ROS run: the same parameter files, the same scenario, no ROS.
 
-`node_parameters` reads ROS 2 parameter files the way rcl applies them to one node (later files
-and more specific keys win; nested mappings become dotted names), and `scenario_from_system`
-turns the parameters a system file gives the sim, the estimator and the controller into a
-`vdi_controller.harness.Scenario`. The values are resolved against the nodes' own schemas and
+`scenario_from_system` reads a system file's parameter files the way rcl applies them to each
+node (`vdi_analysis.parameter_files.node_parameters`) and turns what they give the sim, the
+estimator and the controller into a `vdi_controller.harness.Scenario`. The values are resolved against the nodes' own schemas and
 turned into objects by the same builders the nodes use, so a default or a range exists once.
 The harness follows the same sampling convention and random stream as the lockstep ROS loop, so
 its trajectory is the reference the demo and the system tests compare the ROS loop with.
 """
 
-import fnmatch
-
+from vdi_analysis.parameter_files import node_parameters
 from vdi_controller.harness import Scenario
 from vdi_controller.parameters import controller_arguments, CONTROLLER_SCHEMA
 from vdi_estimator.parameters import estimator_arguments, ESTIMATOR_SCHEMA
 from vdi_sim.parameters import base_profile, plant_params, sensor_geometry, SIM_SCHEMA
-import yaml
-
-
-def flatten_parameters(mapping, prefix=''):
-    """Return a ros__parameters mapping with nested mappings as dotted names."""
-    flat = {}
-    for key, value in mapping.items():
-        if isinstance(value, dict):
-            flat.update(flatten_parameters(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
-
-
-def _matches(pattern, node):
-    # rcl: '/**' is any namespace depth, '/*' one token; a bare name is in the root namespace.
-    pattern = pattern if pattern.startswith('/') else '/' + pattern
-    if pattern.startswith('/**/'):
-        return pattern == '/**/' + node.rsplit('/', 1)[-1] or fnmatch.fnmatchcase(node, pattern)
-    return pattern == '/**' or fnmatch.fnmatchcase(node, pattern)
-
-
-def node_parameters(files, node, overrides=None):
-    """Return the parameters files give the node (fully qualified, e.g. /vdi/vdi_sim)."""
-    values = {}
-    for path in files:
-        with open(path) as stream:
-            document = yaml.safe_load(stream) or {}
-        # Within a file a wildcard entry applies before the node's own entry.
-        for pattern in sorted(document, key=lambda p: '*' not in p):
-            if _matches(pattern, node):
-                values.update(flatten_parameters(document[pattern].get('ros__parameters', {})))
-    values.update(overrides or {})
-    return values
 
 
 def scenario_from_system(system, duration, sim='vdi_sim', estimator='vdi_estimator',

@@ -9,10 +9,20 @@ from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader, WriterError
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
-from talker import sample
-from vdi_bringup.bag import (BagWriter, full_type_name, make_typestore, read_messages,
-                             register_type, UnknownTypeError)
+from vdi_analysis.bag import (BagWriter, full_type_name, make_typestore, read_messages,
+                              register_type, UnknownTypeError)
+from vdi_msgs.msg import Inclination
 import yaml
+
+
+def sample(index):
+    """Return the index-th Inclination: distinct, recognisable fields."""
+    message = Inclination(status=Inclination.STATUS_DEGRADED, status_message='gyro stale',
+                          theta=index / 1000.0, g_tilde=9.81)
+    message.header.stamp.sec = index
+    message.header.stamp.nanosec = 500
+    message.header.frame_id = 'vdi_body'
+    return message
 
 
 def installed_hash(msgtype):

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vdi_bringup.bag import bag_topics, read_messages
+from vdi_analysis.bag import bag_topics, read_messages
 from vdi_common.actuation import EFFORT_UNITS
 from vdi_controller.adaptive import STATUS_FALLEN
 from vdi_controller.harness import settle_time
