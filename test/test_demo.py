@@ -10,8 +10,8 @@ import subprocess
 
 import numpy as np
 from suite import ROOT
-from vdi_bringup.reference import scenario_from_system
 from vdi_analysis.runs import load_run, summarize
+from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.system import load_system
 from vdi_common.testing import executable_path
 from vdi_controller.harness import run_closed_loop

@@ -7,9 +7,9 @@ For each initial angle it starts the mode's system file (config/torque_demo.yaml
 config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simulated time, as
 fast as the loop goes) with the sim's initial_beta set, records a bag of the sensor topics, the
 truth, the inclination, the effort and the controller state, and stops when the simulated time
-reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario in the
-pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a table:
-ROS run, harness, their difference, and the paper's figures. Output in DIR (default out/MODE).
+reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario
+in the pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a
+table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default out/MODE).
 """
 
 import argparse

@@ -3,8 +3,9 @@ The pure-harness twin of a ROS run: the same parameter files, the same scenario,
 
 `scenario_from_system` reads a system file's parameter files the way rcl applies them to each
 node (`vdi_analysis.parameter_files.node_parameters`) and turns what they give the sim, the
-estimator and the controller into a `vdi_controller.harness.Scenario`. The values are resolved against the nodes' own schemas and
-turned into objects by the same builders the nodes use, so a default or a range exists once.
+estimator and the controller into a `vdi_controller.harness.Scenario`. The values are resolved
+against the nodes' own schemas and turned into objects by the same builders the nodes use, so a
+default or a range exists once.
 The harness follows the same sampling convention and random stream as the lockstep ROS loop, so
 its trajectory is the reference the demo and the system tests compare the ROS loop with.
 """
