@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'bringup = vdi_bringup.bringup:main',
             'record = vdi_bringup.record:main',
+            'play = vdi_bringup.play:main',
             'echo = vdi_bringup.echo:main',
             'plot = vdi_bringup.plot:main',
             'demo = vdi_bringup.demo:main',
