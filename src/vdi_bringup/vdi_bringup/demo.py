@@ -9,7 +9,8 @@ fast as the loop goes) with the sim's initial_beta set, records a bag of the sen
 truth, the inclination, the effort and the controller state, and stops when the simulated time
 reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario
 in the pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a
-table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default out/MODE).
+table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default
+out/MODE).
 """
 
 import argparse

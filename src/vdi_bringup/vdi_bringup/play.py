@@ -65,7 +65,7 @@ class Player(ToolNode):
                     message_class(connection.msgtype), connection.topic,
                     replay_qos(connection, options.queue))
         self._clock_publisher = (self.create_publisher(Clock, CLOCK_TOPIC, options.queue)
-                       if options.clock else None)
+                                 if options.clock else None)
         self._clock_message = Clock()
         self.counts = dict.fromkeys(self._topic_publishers, 0)
         self._unacked = dict.fromkeys(self._topic_publishers, 0)
@@ -201,7 +201,7 @@ class Player(ToolNode):
 
 
 def replay_qos(connection, depth):
-    """Return the QoS of a replayed topic: reliable, depth, transient local if it was recorded so."""
+    """Return the QoS of a replayed topic: reliable, depth; transient local if recorded so."""
     offered = connection.ext.offered_qos_profiles
     transient = bool(offered) and all(q.durability == QosDurability.TRANSIENT_LOCAL
                                       for q in offered)
