@@ -1,0 +1,123 @@
+"""
+From an Imu's fields to the estimator's inputs, and from a synchronized set to an estimate.
+
+What the estimator node does with each reading, without ROS, so that the node and the offline
+tools (vdi_analysis reprocess) do exactly the same. `accel_input` and `gyro_input` take the 37
+float64 fields of an Imu (`imu_wire.read_imu`): the reading as it is (a non-finite value reaches
+the estimator, which publishes INVALID), the covariance diagonal, replaced by the default on
+each axis when it is marked unknown (REP-145), and the flags the node counts. Their data is what
+the node pushes into the synchronizer; `estimate_set` runs the estimator on the set it completes.
+`RestartDetector` is the node's rule for time jumping back (a restarted simulator, a looped bag).
+"""
+
+import math
+
+import numpy as np
+
+from vdi_estimator.imu_wire import ANGULAR_VELOCITY, ANGULAR_VELOCITY_COVARIANCE
+from vdi_estimator.imu_wire import LINEAR_ACCELERATION, LINEAR_ACCELERATION_COVARIANCE
+from vdi_estimator.imu_wire import unknown_covariance
+
+FLAG_REASONS = ('nonfinite_value', 'bad_covariance', 'unknown_covariance')
+
+
+def accel_input(values, default_variance):
+    """Return ((reading, variance diagonal), flags) of an accelerometer's Imu fields."""
+    flags = []
+    reading = values[LINEAR_ACCELERATION:LINEAR_ACCELERATION + 3]
+    if not math.isfinite(reading[0] + reading[1] + reading[2]):
+        flags.append('nonfinite_value')
+    variance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9:4]
+    if unknown_covariance(variance):
+        flags.append('unknown_covariance')
+        variance = (default_variance,) * 3
+    elif not (min(variance) >= 0.0 and math.isfinite(sum(variance))):
+        flags.append('bad_covariance')
+    return (reading, variance), flags
+
+
+def gyro_input(values, default_variance):
+    """Return ((pitch rate, its variance), flags) of the gyro's Imu fields (y axis only)."""
+    flags = []
+    rate = values[ANGULAR_VELOCITY + 1]
+    if not math.isfinite(rate):
+        flags.append('nonfinite_value')
+    diagonal = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9:4]
+    variance = diagonal[1]
+    if unknown_covariance(diagonal):
+        flags.append('unknown_covariance')
+        variance = default_variance
+    elif not (variance >= 0.0 and math.isfinite(variance)):
+        flags.append('bad_covariance')
+    return (rate, variance), flags
+
+
+def estimate_set(estimator, sample_set):
+    """
+    Return the estimator's Estimate of a sync.SampleSet.
+
+    Each source's data in the set is (stamp, input) with input as accel_input / gyro_input
+    give it; a set without a valid gyro passes no rate.
+    """
+    front, front_variance = sample_set.front[1]
+    rear, rear_variance = sample_set.rear[1]
+    if sample_set.gyro_valid:
+        rate, rate_variance = sample_set.gyro[1]
+    else:
+        rate = rate_variance = None
+    # Equal variances everywhere (the usual case) take the estimator's scalar fast path.
+    if front_variance == rear_variance and front_variance.count(front_variance[0]) == 3:
+        accel_variance = front_variance[0]
+    else:
+        accel_variance = (front_variance, rear_variance)
+    return estimator.update(sample_set.stamp, front, rear, rate, accel_variance, rate_variance,
+                            sample_set.gyro_valid)
+
+
+class RestartDetector:
+    """Tell when both accelerometers jumped back by more than max_future s: start afresh."""
+
+    def __init__(self, max_future):
+        """Start with no stamps seen."""
+        self.max_future = max_future
+        self.restarts = 0
+        self._newest = {}
+        self._jumped_back = set()
+
+    def jumped_back(self, source, t):
+        """Take a sample stamp (s) of source; return True when the caller must restart."""
+        if t >= self._newest.get(source, -math.inf) - self.max_future:
+            self._newest[source] = max(self._newest.get(source, -math.inf), t)
+            self._jumped_back.discard(source)
+            return False
+        self._jumped_back.add(source)
+        if source == 'gyro' or not {'front', 'rear'} <= self._jumped_back:
+            return False
+        self._newest = {source: t}
+        self._jumped_back.clear()
+        self.restarts += 1
+        return True
+
+
+def estimate_sets(estimator, sample_sets):
+    """
+    Return the estimator's batch results (dict of arrays keyed like Estimate) of SampleSets.
+
+    The batch counterpart of estimate_set for offline use: the estimators' batch gives the
+    results of one update per set, in order, with the state carried over.
+    """
+    count = len(sample_sets)
+    front = np.empty((count, 3))
+    rear = np.empty((count, 3))
+    accel_variance = np.empty((count, 2, 3))
+    rate = np.full(count, math.nan)
+    rate_variance = np.full(count, math.nan)
+    valid = np.zeros(count, dtype=bool)
+    for i, sample_set in enumerate(sample_sets):
+        front[i], accel_variance[i, 0] = sample_set.front[1]
+        rear[i], accel_variance[i, 1] = sample_set.rear[1]
+        if sample_set.gyro_valid:
+            rate[i], rate_variance[i] = sample_set.gyro[1]
+            valid[i] = True
+    stamps = np.array([sample_set.stamp for sample_set in sample_sets])
+    return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid)
