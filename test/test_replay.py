@@ -3,9 +3,9 @@ A recorded demo run, replayed into a fresh estimator and reprocessed offline, gi
 
 One demo run (torque, 10 deg, 3 s) is recorded with its sensor topics; `play --rate 0` sends
 those into a new estimator_node (closed form, config/vdi.yaml) and `reprocess` runs the
-estimator's pure modules over the same bag. The closed form has no state across samples but
-the synchronizer's, so both must give the recorded inclination back sample for sample, exactly
-up to rounding of the same arithmetic (1e-12).
+estimator's pure modules over the same bag. Same samples, same synchronization, same
+arithmetic: both must give the recorded inclination back sample for sample, to rounding
+(1e-12; the batch of reprocess is the same operator-only code as update).
 """
 
 import re
@@ -13,7 +13,7 @@ import subprocess
 import time
 
 import numpy as np
-from suite import node_command
+from suite import CONFIG, node_command
 from vdi_analysis.bag import read_messages
 from vdi_common.testing import executable_path
 from vdi_msgs.msg import Inclination
@@ -86,3 +86,19 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     print(f'\nplay --rate 0: {span:.2f} s of {RATE_HZ:g} Hz data (3 topics) in {elapsed:.3f} s, '
           f'{span / elapsed:.1f}x real time')
     assert span / elapsed >= 10.0
+
+    result = subprocess.run(
+        [str(executable_path('vdi_analysis', 'reprocess')), str(bag), '-o',
+         str(tmp_path / 'reprocessed'), '--params-file', str(CONFIG), '--mode', 'closed_form'],
+        env=ros_env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    offline = inclination_table(
+        [m for _, _, _, m in read_messages(tmp_path / 'reprocessed', ['/vdi/inclination'])])
+    np.testing.assert_array_equal(offline['stamp'], complete)
+    assert_same(offline, recorded, 'reprocess')
+    assert_same(offline, live, 'reprocess against play')
+    speed = float(re.search(r'CPU [0-9.]+ s, ([0-9.]+)x\)', result.stdout)[1])
+    print(result.stdout)
+    # The figure belongs to bench/reprocess_bench.py (a long bag, no start-up in the loop); a
+    # 3 s bag only bounds it loosely.
+    assert speed >= 20.0

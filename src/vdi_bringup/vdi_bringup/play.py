@@ -12,14 +12,18 @@ Before the first message the player waits until every played topic has a subscri
 the subscribers' side of the match.
 
 Timing: message i goes out at start + (t_i - t_0) / rate on the steady clock, t_i its recorded
-(reception) time. With --rate 0 it goes out as soon as the subscribers keep up: after every
-ACK_WINDOW messages on a topic the player waits until its reliable subscribers have acknowledged
-all of them (wait_for_all_acked), so a reliable subscriber with a queue of at least ACK_WINDOW
-loses nothing that it takes in time. A best-effort subscriber sends no acknowledgement: nothing
-tells the player that it lags, and it loses messages once it is more than its queue depth behind
-(the player says which topics have one). --clock publishes rosgraph_msgs/Clock with the recorded
-time of the messages, before the first message of each new time (for nodes with use_sim_time);
-a bag with its own /clock topic replays it as any other topic instead. --loop starts again at the
+(reception) time. With --rate 0 they go out back to back, and at the end the player waits (at
+most FLUSH_TIMEOUT s) until the reliable subscribers have acknowledged the last ones. Nothing in
+DDS tells a publisher that a subscriber has *taken* a message: an acknowledgement only says that
+the sample is in the reader's queue (a reliable depth-100 reader acknowledged, then lost, 770 of
+1000 messages when the writer was paced by acknowledgements), acknowledgements come with the
+writer's periodic heartbeat (Fast DDS: 3 s; pacing by them gave 70 messages/s), and a best-effort
+reader sends none. So with --rate 0 a subscriber loses nothing as long as it lags by less than
+its queue depth: the estimator's queue_depth (1000) holds 10 s of 100 Hz data, record's 5000;
+for longer bags into a slower consumer give a finite --rate. --clock publishes
+rosgraph_msgs/Clock with the recorded time of the messages, before the first message of each new
+time (for nodes with use_sim_time); a bag with its own /clock topic replays it as any other
+topic instead. --loop starts again at the
 end, with the recorded times continued. Ctrl-C or SIGTERM stops after the current message; the
 count per topic is printed and the exit code is 0. A bag that cannot be read, or a --topics name
 it does not have, is an error: exit code 2.
@@ -40,8 +44,6 @@ from vdi_bringup.message_text import message_class
 from vdi_bringup.topics import run_tool, ToolNode
 
 DEFAULT_QUEUE = 1000
-ACK_WINDOW = 100          # messages per topic between two waits for acknowledgements (--rate 0)
-ACK_TIMEOUT = 0.1         # s per wait, so that a stop signal is seen
 DEFAULT_WAIT = 10.0       # s for every played topic to get a subscriber
 MATCH_SETTLE = 0.5        # s after the publishers see their subscribers, for the other side
 FLUSH_TIMEOUT = 1.0       # s at the end for the last acknowledgements
@@ -68,7 +70,6 @@ class Player(ToolNode):
                                  if options.clock else None)
         self._clock_message = Clock()
         self.counts = dict.fromkeys(self._topic_publishers, 0)
-        self._unacked = dict.fromkeys(self._topic_publishers, 0)
         self._messages = None
         self._next = None
         self._origin = None       # (steady time, recorded time) that t maps from
@@ -76,6 +77,7 @@ class Player(ToolNode):
         self._last_time = None    # recorded time (with offset) of the last message published
         self._clock_time = None
         self._first_time = None   # recorded time of the first message played
+        self._published_at = None
         self._started = None
         self._waiting_since = time.monotonic()
         self._matched_at = None
@@ -105,23 +107,12 @@ class Player(ToolNode):
             for topic in waiting:
                 print(f'play: no subscriber on {topic} after {self._options.wait:g} s, '
                       'playing anyway', flush=True)
-            if self._options.rate == 0:
-                self._warn_best_effort()
         if now - self._matched_at < MATCH_SETTLE:
             time.sleep(STEP_PERIOD)
             return
         self._started = time.monotonic()
         self._restart()
         print('play: started', flush=True)
-
-    def _warn_best_effort(self):
-        for topic in self._topic_publishers:
-            best_effort = [s.node_name for s in self.get_subscriptions_info_by_topic(topic)
-                           if s.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT]
-            if best_effort:
-                print(f'play: {topic}: best-effort subscribers ({", ".join(best_effort)}) send '
-                      'no acknowledgements; they lose messages if they fall further behind '
-                      'than their queue depth', flush=True)
 
     def _restart(self):
         """Start a pass over the bag."""
@@ -150,12 +141,11 @@ class Player(ToolNode):
                     return
                 if wait > 0:
                     time.sleep(wait)
-            elif not self._acknowledged(connection.topic):
-                return   # tried again at the next step, after the stop flag was looked at
             self._publish(connection.topic, recorded, data)
             self._next = next(self._messages, None)
             if self._next is None:
                 if not self._options.loop:
+                    self._published_at = time.monotonic()
                     self._flush()
                     self.finish(0)
                     return
@@ -171,26 +161,20 @@ class Player(ToolNode):
             self._clock_time = recorded
         self._topic_publishers[topic].publish(bytes(data))
         self.counts[topic] += 1
-        self._unacked[topic] += 1
         self._last_time = recorded
 
-    def _acknowledged(self, topic):
-        """Return True unless a full window on topic waits for acknowledgements (--rate 0)."""
-        if self._unacked[topic] < ACK_WINDOW:
-            return True
-        if not self._topic_publishers[topic].wait_for_all_acked(Duration(seconds=ACK_TIMEOUT)):
-            return False
-        self._unacked[topic] = 0
-        return True
-
     def _flush(self):
-        """Wait (bounded) for the acknowledgement of the last messages, so none is cut off."""
+        """Wait (FLUSH_TIMEOUT in all) for the last acknowledgements: repairs need the process."""
+        deadline = time.monotonic() + FLUSH_TIMEOUT
         for publisher in self._topic_publishers.values():
-            publisher.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT))
+            publisher.wait_for_all_acked(
+                Duration(nanoseconds=max(0, int((deadline - time.monotonic()) * 1e9))))
 
     def close(self):
         """Print what was played."""
-        elapsed = 0.0 if self._started is None else time.monotonic() - self._started
+        # Up to the last message sent (the acknowledgements after it are the transport's).
+        elapsed = 0.0 if self._started is None else \
+            (self._published_at or time.monotonic()) - self._started
         total = sum(self.counts.values())
         span = 0.0 if self._first_time is None else (self._last_time - self._first_time) * 1e-9
         print(f'play: {total} messages on {len(self.counts)} topics in {elapsed:.2f} s'
@@ -217,8 +201,8 @@ def parse_arguments(argv):
         'stored CDR bytes as they are. Stop with Ctrl-C: the count per topic is printed.')
     parser.add_argument('bag', type=Path, metavar='BAG', help='bag directory')
     parser.add_argument('-r', '--rate', type=float, default=1.0, metavar='F',
-                        help='speed factor of the recorded timing (default 1); 0: as fast as '
-                        'the reliable subscribers acknowledge')
+                        help='speed factor of the recorded timing (default 1); 0: back to back '
+                        '(lossless while each subscriber lags by less than its queue depth)')
     parser.add_argument('-l', '--loop', action='store_true', help='start again at the end')
     parser.add_argument('--clock', action='store_true',
                         help='publish /clock with the recorded times (for use_sim_time)')
