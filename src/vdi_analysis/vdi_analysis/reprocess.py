@@ -6,8 +6,8 @@ usage: reprocess BAG -o OUT [--mode closed_form|fused] [-p NAME:=VALUE ...]
 
 The estimator's parameters are resolved against `vdi_estimator.parameters.ESTIMATOR_SCHEMA` as
 the node would: the defaults, then each --params-file as rcl applies it to the node
-NS/vdi_estimator, then -p (YAML values), then --mode. The bag's NS/imu/front, NS/imu/rear and NS/gyro
-(sensor_msgs/Imu) are read in the bag's order, as raw CDR (`imu_wire.read_imu`), and go through
+NS/vdi_estimator, then -p (YAML values), then --mode. The bag's NS/imu/front, NS/imu/rear and
+NS/gyro (sensor_msgs/Imu) are read in the bag's order, as raw CDR (`imu_wire.read_imu`), and go through
 what the node does with them: the frame_id check, `vdi_estimator.readings` (covariance defaults,
 flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart on time jumping back, the
 estimator from `build_estimator`. What the node checks against its own clock (max_future ahead of
