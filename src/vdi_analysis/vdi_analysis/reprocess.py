@@ -7,11 +7,12 @@ usage: reprocess BAG -o OUT [--mode closed_form|fused] [-p NAME:=VALUE ...]
 The estimator's parameters are resolved against `vdi_estimator.parameters.ESTIMATOR_SCHEMA` as
 the node would: the defaults, then each --params-file as rcl applies it to the node
 NS/vdi_estimator, then -p (YAML values), then --mode. The bag's NS/imu/front, NS/imu/rear and
-NS/gyro (sensor_msgs/Imu) are read in the bag's order, as raw CDR (`imu_wire.read_imu`), and go through
-what the node does with them: the frame_id check, `vdi_estimator.readings` (covariance defaults,
-flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart on time jumping back, the
-estimator from `build_estimator`. What the node checks against its own clock (max_future ahead of
-the node clock) has no counterpart offline: a bag has no node clock.
+NS/gyro (sensor_msgs/Imu) are read in the bag's order as raw CDR (`imu_wire.read_imu`) and go
+through what the node does with them: the frame_id check, `vdi_estimator.readings` (covariance
+defaults, flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart when time
+jumps back, the estimator from `build_estimator`. The completed sets are estimated in chunks
+with the estimator's batch, which gives the results of one update per set. What the node checks
+against its own clock (a stamp max_future ahead of it) has no counterpart offline.
 
 OUT is a new bag with NS/inclination (vdi_msgs/Inclination, stamped with the front stamp, frame
 body_frame_id, as the node publishes it; bag time: that of the message that completed the set)
