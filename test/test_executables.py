@@ -19,8 +19,9 @@ NODES = [
 ]
 ATTEMPTS = 8   # the race is one of timing: several stops, each while messages are taken
 TOOLS = [
-    ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'echo'),
-    ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'), ('vdi_controller', 'sweep'),
+    ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'play'),
+    ('vdi_bringup', 'echo'), ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'),
+    ('vdi_controller', 'sweep'), ('vdi_analysis', 'reprocess'),
 ]
 
 
