@@ -3,7 +3,8 @@ Speed of `reprocess` (the estimator's pure modules over a bag) against real time
 
 Writes a bag of --duration s of front, rear and gyro samples at --rate-hz (a body swaying on a
 swaying base, vdi_sim's sensor model with datasheet noise), then reprocesses it in each mode and
-prints samples per second and the factor over real time. The time is that of the loop over the
+prints the factor over real time, of the wall time and of the CPU time (the wall time of an idle
+core; on a loaded machine the wall time is longer). The time is that of the loop over the
 messages (reading, synchronizing, estimating, writing); the fixed start-up (the type store, the
 bag's index, about a second) is printed apart.
 
@@ -87,8 +88,9 @@ def main():
             result = reprocess(bag, Path(folder) / mode, values, progress=True)
             total = time.perf_counter() - started
             print(f"{mode:12s}: {result['sets']} sets of {options.rate_hz:g} Hz data, loop "
-                  f"{result['elapsed']:.2f} s = {result['sets'] / result['elapsed']:.0f} sets/s "
-                  f"= {result['span'] / result['elapsed']:.0f}x real time; with start-up "
+                  f"{result['elapsed']:.2f} s = {result['span'] / result['elapsed']:.0f}x real "
+                  f"time (CPU {result['cpu']:.2f} s = {result['span'] / result['cpu']:.0f}x, "
+                  f"{result['cpu'] / result['sets'] * 1e6:.0f} us per set); with start-up "
                   f"{total:.2f} s ({result['span'] / total:.0f}x); status {result['status']}")
 
 
