@@ -75,7 +75,8 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
                         '--topics', *SENSOR_TOPICS], 'play')
     assert player.wait(timeout=60) == 0, player.output
     # The bag (about 300 samples per topic) is shorter than the estimator's queue (1000): a
-    # best-effort reader that lags cannot lose any of it; anything lost fails below.
+    # best-effort reader that lags cannot lose any of it (longer bags: --pace-by inclination);
+    # anything lost fails below.
     assert probe.wait_until(lambda: len(replayed) >= len(complete), 10.0), (
         len(replayed), player.output, estimator.output)
     time.sleep(0.2)   # nothing more may come
@@ -83,8 +84,10 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     np.testing.assert_array_equal(live['stamp'], complete)
     assert_same(live, recorded, 'play into estimator_node')
     elapsed = float(re.search(r'messages on \d+ topics in ([0-9.]+) s', player.output)[1])
+    answering = replayed[-1][0] - replayed[0][0]
     print(f'\nplay --rate 0: {span:.2f} s of {RATE_HZ:g} Hz data (3 topics) in {elapsed:.3f} s, '
-          f'{span / elapsed:.1f}x real time')
+          f'{span / elapsed:.1f}x real time; the estimator answered in {answering:.3f} s '
+          f'({span / answering:.1f}x; its own speed bounds a replay through it)')
     assert span / elapsed >= 10.0
 
     result = subprocess.run(

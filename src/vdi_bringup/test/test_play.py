@@ -39,22 +39,30 @@ def write_bag(path, seconds, start_ns=5 * 10**9):
 class Listener:
     """Subscribers in this process on the test's domain: (arrival time, message) per topic."""
 
-    def __init__(self, domain, topics, depth=10000):
+    def __init__(self, domain, topics, depth=10000, answer=None, delay=0.0):
+        """Subscribe; with answer, republish each header stamp there after delay s of work."""
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = Node('play_listener', context=self.context)
         self.received = {topic: [] for topic in topics}
+        self._answer = None if answer is None else self.node.create_publisher(Imu, answer, 100)
+        self._delay = delay
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         for topic in topics:
             message_type = Clock if topic == '/clock' else Imu
             self.node.create_subscription(
                 message_type, topic,
-                lambda message, topic=topic: self.received[topic].append(
-                    (time.monotonic(), message)), qos)
+                lambda message, topic=topic: self._on_message(topic, message), qos)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _on_message(self, topic, message):
+        self.received[topic].append((time.monotonic(), message))
+        if self._answer is not None:
+            time.sleep(self._delay)
+            self._answer.publish(Imu(header=message.header))
 
     def _spin(self):
         with contextlib.suppress(Exception):   # the context is shut down under it at the end
@@ -122,6 +130,26 @@ def test_rate_zero_is_lossless_and_faster_than_real_time(processes, listener, tm
     print(f'\nplay --rate 0 into a reliable subscriber: {seconds:g} s of {RATE_HZ:g} Hz data on '
           f'{len(TOPICS)} topics in {elapsed:.3f} s, {seconds / elapsed:.0f}x real time')
     assert seconds / elapsed >= 10.0
+
+
+def test_pace_by_an_answer_topic_keeps_a_slow_small_queue_lossless(
+        processes, ros_env, tmp_path):
+    write_bag(tmp_path / 'bag', 10.0)
+    # A consumer with a queue of 20 that takes 1 ms per message and answers each on
+    # /vdi/answer with its stamp: 2000 messages back to back would overflow it a hundred times
+    # over; paced 0.1 s (10 samples, 20 messages) ahead of the answers nothing overflows.
+    slow = Listener(int(ros_env['ROS_DOMAIN_ID']), TOPICS, depth=20, answer='/vdi/answer',
+                    delay=0.001)
+    try:
+        player = processes([tool('play'), str(tmp_path / 'bag'), '--rate', '0', '--pace-by',
+                            'answer', '--pace-window', '0.1'], 'play')
+        assert player.wait(timeout=60) == 0, player.output
+        for topic in TOPICS:
+            assert slow.wait_for(topic, 1000, 5.0), (topic, len(slow.received[topic]))
+            assert indices(slow.received[topic]) == list(range(1000)), topic
+        assert 'going on' not in player.output
+    finally:
+        slow.close()
 
 
 def test_topics_and_clock(processes, listener, tmp_path):

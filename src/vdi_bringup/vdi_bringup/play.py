@@ -1,8 +1,8 @@
 """
 Replay a rosbag2 bag (MCAP, as `record` writes it): the stand-in for `ros2 bag play`.
 
-usage: play BAG [--rate F] [--loop] [--clock] [--topics T ...] [--queue N] [--wait S]
-            [--ros-args ...]
+usage: play BAG [--rate F] [--loop] [--clock] [--topics T ...] [--pace-by TOPIC]
+            [--pace-window S] [--queue N] [--wait S] [--ros-args ...]
 
 The messages are published as the CDR bytes stored in the bag (nothing is deserialized), in the
 bag's time order, on the recorded topics (relative --topics names are in /vdi). Publishers are
@@ -19,8 +19,13 @@ the sample is in the reader's queue (a reliable depth-100 reader acknowledged, t
 1000 messages when the writer was paced by acknowledgements), acknowledgements come with the
 writer's periodic heartbeat (Fast DDS: 3 s; pacing by them gave 70 messages/s), and a best-effort
 reader sends none. So with --rate 0 a subscriber loses nothing as long as it lags by less than
-its queue depth: the estimator's queue_depth (1000) holds 10 s of 100 Hz data, record's 5000;
-for longer bags into a slower consumer give a finite --rate. --clock publishes
+its queue depth: the estimator's queue_depth (1000) holds 10 s of 100 Hz data, record's 5000.
+For longer bags into a slower consumer, --pace-by TOPIC closes the loop where DDS cannot: TOPIC
+is the consumer's answer (the estimator's inclination, stamped with the sample it answers), and
+a message whose header stamp is more than --pace-window s ahead of the newest answer waits for
+it; so play goes at the consumer's speed and at most that window is in flight. Messages without
+a header are not held; after PACE_STALL s without an answer (a consumer that dropped a sample)
+the player goes on. --clock publishes
 rosgraph_msgs/Clock with the recorded time of the messages, before the first message of each new
 time (for nodes with use_sim_time); a bag with its own /clock topic replays it as any other
 topic instead. --loop starts again at the
@@ -31,6 +36,7 @@ it does not have, is an error: exit code 2.
 
 import argparse
 from pathlib import Path
+import struct
 import sys
 import time
 
@@ -46,9 +52,15 @@ from vdi_bringup.topics import run_tool, ToolNode
 DEFAULT_QUEUE = 1000
 DEFAULT_WAIT = 10.0       # s for every played topic to get a subscriber
 MATCH_SETTLE = 0.5        # s after the publishers see their subscribers, for the other side
-FLUSH_TIMEOUT = 1.0       # s at the end for the last acknowledgements
+FLUSH_TIMEOUT = 5.0       # s at the end for the last acknowledgements (> one heartbeat, 3 s)
+CDR_LE = b'\x00\x01'
+HEADER_STAMP = struct.Struct('<iI')
 STEP_PERIOD = 0.05        # s of publishing per callback: the stop flag is checked in between
 CLOCK_TOPIC = '/clock'
+DEFAULT_PACE_WINDOW = 0.5  # s of header stamps ahead of the answers (--pace-by)
+PACE_QUEUE = 100
+PACE_CHECK = 0.1          # s between two looks for stalled answers
+PACE_STALL = 1.0          # s without an answer: go on (the consumer dropped something)
 
 
 class Player(ToolNode):
@@ -82,8 +94,17 @@ class Player(ToolNode):
         self._waiting_since = time.monotonic()
         self._matched_at = None
         self._step = self.create_guard_condition(self._on_step)
+        # --pace-by: played topics whose messages start with a header, the answers' newest stamp.
+        self._stamped = {c.topic: has_header(c.msgtype) for c in self._connections}
+        self._answers = None
+        self._answered = None     # newest header stamp (ns) on the pacing topic
+        self._pace_floor = None   # stamp (ns) the window counts from before any answer
+        self._blocked = False
+        self._progress_at = None  # steady time of the last answer (or of the start)
+        if options.pace_by:
+            self.create_timer(PACE_CHECK, self._check_stall)
         print(f'play: {options.bag}: {", ".join(self._topic_publishers)}; rate '
-              + ('as fast as the subscribers keep up' if options.rate == 0
+              + ('0 (back to back)' if options.rate == 0
                  else f'{options.rate:g}') + (', looping' if options.loop else ''), flush=True)
         self._step.trigger()
 
@@ -92,12 +113,60 @@ class Player(ToolNode):
             self._wait_for_subscribers()
         else:
             self._publish_due()
-        if self.exit_code is None:
+        if self.exit_code is None and not self._blocked:
             self._step.trigger()
+
+    def _subscribe_to_answers(self):
+        """Subscribe to the --pace-by topic once it is in the graph; return True when done."""
+        if self._answers is None:
+            topic = self._options.pace_by
+            types = self.topic_types(topic)
+            if len(types) != 1:
+                return False
+            self._answers = self.create_subscription(
+                message_class(types[0]), topic, self._on_answer,
+                QoSProfile(depth=PACE_QUEUE, reliability=ReliabilityPolicy.BEST_EFFORT),
+                raw=True)
+        return self._answers.get_publisher_count() > 0
+
+    def _on_answer(self, data):
+        stamp = header_stamp(data)
+        if stamp is not None and (self._answered is None or stamp > self._answered):
+            self._answered = stamp
+            self._progress_at = time.monotonic()
+            if self._blocked:
+                self._blocked = False
+                self._step.trigger()
+
+    def _check_stall(self):
+        """Go on when the answers stopped for PACE_STALL s (a consumer that drops samples)."""
+        if self._blocked and time.monotonic() - self._progress_at > PACE_STALL:
+            print(f'play: no answer on {self._options.pace_by} for {PACE_STALL:g} s, going on',
+                  flush=True)
+            self._pace_floor = header_stamp(self._next[2])
+            self._answered = None
+            self._progress_at = time.monotonic()
+            self._blocked = False
+            self._step.trigger()
+
+    def _paced_out(self, topic, data):
+        """Return True when data is further ahead of the answers than --pace-window."""
+        if not self._options.pace_by or not self._stamped[topic]:
+            return False
+        stamp = header_stamp(data)
+        if stamp is None:
+            return False
+        if self._pace_floor is None:
+            self._pace_floor = stamp
+        reached = self._pace_floor if self._answered is None else \
+            max(self._answered, self._pace_floor)
+        return stamp > reached + self._options.pace_window * 1e9
 
     def _wait_for_subscribers(self):
         waiting = [topic for topic, publisher in self._topic_publishers.items()
                    if publisher.get_subscription_count() == 0]
+        if self._options.pace_by and not self._subscribe_to_answers():
+            waiting.append(self._options.pace_by)
         now = time.monotonic()
         if waiting and now - self._waiting_since < self._options.wait:
             time.sleep(STEP_PERIOD)
@@ -110,7 +179,7 @@ class Player(ToolNode):
         if now - self._matched_at < MATCH_SETTLE:
             time.sleep(STEP_PERIOD)
             return
-        self._started = time.monotonic()
+        self._started = self._progress_at = time.monotonic()
         self._restart()
         print('play: started', flush=True)
 
@@ -126,6 +195,7 @@ class Player(ToolNode):
         self._origin = (time.monotonic(), self._next[1] + self._offset)
         if self._first_time is None:
             self._first_time = self._origin[1]
+        self._answered = self._pace_floor = None   # the header stamps start again
 
     def _publish_due(self):
         deadline = time.monotonic() + STEP_PERIOD
@@ -141,6 +211,9 @@ class Player(ToolNode):
                     return
                 if wait > 0:
                     time.sleep(wait)
+            elif self._paced_out(connection.topic, data):
+                self._blocked = True   # an answer (or the stall check) steps again
+                return
             self._publish(connection.topic, recorded, data)
             self._next = next(self._messages, None)
             if self._next is None:
@@ -184,6 +257,20 @@ class Player(ToolNode):
             print(f'  {topic}: {count}', flush=True)
 
 
+def has_header(msgtype):
+    """Return True if messages of msgtype start with a std_msgs/Header."""
+    fields = message_class(msgtype).get_fields_and_field_types()
+    return next(iter(fields.items()), None) == ('header', 'std_msgs/Header')
+
+
+def header_stamp(data):
+    """Return the header stamp (ns) of a serialized message that starts with one (CDR LE)."""
+    if bytes(data[:2]) != CDR_LE or len(data) < 12:
+        return None
+    sec, nanosec = HEADER_STAMP.unpack_from(data, 4)
+    return sec * 10**9 + nanosec
+
+
 def replay_qos(connection, depth):
     """Return the QoS of a replayed topic: reliable, depth; transient local if recorded so."""
     offered = connection.ext.offered_qos_profiles
@@ -208,6 +295,12 @@ def parse_arguments(argv):
                         help='publish /clock with the recorded times (for use_sim_time)')
     parser.add_argument('--topics', nargs='+', metavar='T',
                         help='play only these topics (relative names are in /vdi)')
+    parser.add_argument('--pace-by', metavar='TOPIC',
+                        help='with --rate 0: stay at most --pace-window s of header stamps ahead '
+                        "of TOPIC's newest, the consumer's answer (e.g. inclination): lossless "
+                        'at the speed of the consumer')
+    parser.add_argument('--pace-window', type=float, default=DEFAULT_PACE_WINDOW, metavar='S',
+                        help='s of header stamps in flight with --pace-by (default %(default)g)')
     parser.add_argument('--queue', type=int, default=DEFAULT_QUEUE, metavar='N',
                         help='publisher queue depth per topic (default %(default)s)')
     parser.add_argument('--wait', type=float, default=DEFAULT_WAIT, metavar='S',
@@ -219,6 +312,12 @@ def parse_arguments(argv):
         parser.error('--queue must be >= 1')
     if not options.wait >= 0:
         parser.error('--wait must be >= 0')
+    if options.pace_by and options.rate != 0:
+        parser.error('--pace-by paces --rate 0 only')
+    if not options.pace_window > 0:
+        parser.error('--pace-window must be > 0')
+    if options.pace_by and not options.pace_by.startswith('/'):
+        options.pace_by = f'/vdi/{options.pace_by}'
     return options
 
 
