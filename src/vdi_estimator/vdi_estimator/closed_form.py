@@ -45,9 +45,9 @@ import math
 import numpy as np
 
 from vdi_estimator.estimate import classify
-from vdi_estimator.estimate import DeaTiltResolver
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import geometry_lengths
+from vdi_estimator.estimate import GravityAngleFilter
 from vdi_estimator.estimate import out_of_plane
 from vdi_estimator.estimate import split_accel_variance
 
@@ -117,7 +117,7 @@ class ClosedFormEstimator:
         _require_positive('min_g_tilde', min_g_tilde)
         self._gyro_centripetal = centripetal_source == 'gyro'
         self._min_g_tilde = float(min_g_tilde)
-        self._tilt = DeaTiltResolver(gravity)
+        self._gravity_angle = GravityAngleFilter(gravity)
         self.set_gyro_bias(gyro_bias)
         self.set_accel_bias(*(accel_bias if accel_bias is not None else ((0, 0, 0),) * 2))
         self.reset()
@@ -157,7 +157,7 @@ class ClosedFormEstimator:
         self._rate = math.nan
         self._rate_variance = math.nan
         self._omega_dot = math.nan
-        self._tilt.reset()
+        self._gravity_angle.reset()
 
     def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True):
         """
@@ -265,11 +265,16 @@ class ClosedFormEstimator:
             else:
                 theta = math.atan2(s, c)
                 var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
-        phi, beta = self._tilt.update(t, theta, g_tilde, var_g, theta_dot)
+        if theta == theta:
+            beta, var_beta = self._gravity_angle.update(t, s, c, var_s, var_c, cov, theta_dot,
+                                                        theta_dot_variance)
+        else:
+            beta, var_beta = self._gravity_angle.update(t, nan, nan, nan, nan, nan, theta_dot,
+                                                        theta_dot_variance)
         status, message = classify(bad_accel, bad_gyro, bad_variance, free_fall, oop, gyro_ok,
                                    theta_dot == theta_dot)
-        return (status, message, theta, theta_dot, omega_dot, g_tilde, phi, beta, var_theta,
-                theta_dot_variance, var_g)
+        return (status, message, theta, theta_dot, omega_dot, g_tilde, beta - theta, beta,
+                var_theta, theta_dot_variance, var_g, var_beta)
 
     def _body_rate(self, t, omega, var_omega, gyro_ok, omega_dot, var_omega_dot):
         """Return θ̇ and its variance: the gyro, or ω̇ integrated from it while it is stale."""

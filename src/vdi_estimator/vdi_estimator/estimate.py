@@ -9,7 +9,8 @@ Estimator output and the pieces every VDI estimator shares (pure Python and nump
   triple or a (front, rear) pair of triples.
 - `out_of_plane`: |f_y| far above its noise.
 - `classify`: status and message from the validity flags of one sample.
-- `DeaTiltResolver`: φ and β = θ + φ, the sign of φ resolved with a gyro-propagated β̂.
+- `GravityAngleFilter`: β, the body's angle to gravity, propagated with the gyro and anchored by
+  the specific force at O (spec section 3c); φ = β − θ.
 """
 
 from dataclasses import dataclass
@@ -34,11 +35,6 @@ MSG_GYRO_STALE_NO_RATE = 'gyro stale: theta_dot unknown (no gyro rate to integra
 # rest or 0.05 g of lateral acceleration) tolerates mounting misalignment and a small roll.
 OUT_OF_PLANE_SIGMAS = 6.0
 OUT_OF_PLANE_FLOOR = 0.5
-# g_tilde below gravity by at most PHI_NOISE_SIGMAS standard deviations of g_tilde is noise:
-# phi = 0 there; further below, phi is NaN (a vertical base acceleration, which phi ignores).
-PHI_NOISE_SIGMAS = 3.0
-# Time constant (s) of the correction of the gyro-propagated beta_hat towards theta + phi.
-BETA_TIME_CONSTANT = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +52,7 @@ class Estimate:
     theta_variance: float
     theta_dot_variance: float
     g_tilde_variance: float
+    beta_variance: float
 
 
 def geometry_lengths(geometry):
@@ -137,70 +134,184 @@ def classify(bad_accel, bad_gyro, bad_variance, free_fall, out_of_plane_motion, 
     return STATUS_DEGRADED, stale
 
 
-class DeaTiltResolver:
+@dataclass(frozen=True)
+class GravityTuning:
+    """Base-acceleration model and regime switching of GravityAngleFilter."""
+
+    moving_accel_sd: float = 10.0     # m/s^2, stationary sd of a_h while the base moves
+    moving_accel_time: float = 1.0    # s, correlation time of a_h while the base moves
+    bias_sd: float = 0.001            # rad/s, initial uncertainty of the residual gyro bias
+    bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
+    to_moving_rate: float = 0.01      # 1/s, switching rate still -> moving base
+    to_still_rate: float = 0.1        # 1/s, switching rate moving -> still base
+    probability_floor: float = 1e-6   # neither model is ever ruled out
+    max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
+
+
+# Floor of the measurement covariance, (m/s²)²: noise-free readings must not make it singular.
+_MIN_VARIANCE = 1e-12
+
+
+class GravityAngleFilter:
     """
-    Tilt φ of the DEA from gravity and β = θ + φ (spec section 3, last paragraphs).
+    The body's angle β to gravity: propagated with the gyro, anchored by the specific force at O.
 
-    |φ| = acos(g / g̃) assumes no vertical base acceleration. When g̃ < g by no more than
-    PHI_NOISE_SIGMAS standard deviations of g̃, φ = 0; further below, φ and β are NaN.
+    State x = [β, b, a_h]: β̇ = ω − b exactly, whatever the base does (ω the body rate given, b a
+    residual gyro bias, a random walk). The measurement is the specific force at O in body axes,
+    (S, C) = (g̃ sin θ, g̃ cos θ) of the closed form, which with a_z = 0 is f_O rotated by β:
 
-    The sign of φ is not observable from the accelerometers. β̂ is propagated with the body rate,
-    β̂ ← β̂ + ω dt, the sign for which θ + φ is closer to β̂ is taken, and β = θ + φ is output.
-    Unlike the spec's β̂ = θ + φ, β̂ is then only corrected towards β with time constant
-    `time_constant`: near a zero crossing of φ the noise of acos (√ of the g̃ noise) exceeds |φ|,
-    and the mirrored trajectory θ − φ is just as continuous, so setting β̂ = β there lets noise
-    flip the branch for good; the filtered β̂ carries the gyro's direction through the crossing.
-    A gyro bias b then offsets β̂ (never β) by b · time_constant, harmless for the sign.
-    Without history (first sample, after `reset`, after a time stamp that did not increase)
-    β̂ = β, with the sign that makes |β| smaller: a body starts near upright. While φ is NaN,
-    β̂ keeps being propagated; while ω is unknown (NaN), it is held.
+        S = g sin β − a_h cos β,   C = g cos β + a_h sin β.
+
+    Its world-vertical part S sin β + C cos β = g tells β with sensitivity g̃ sin φ: none at
+    φ = 0. Its world-horizontal part C sin β − S cos β = a_h tells β with sensitivity g only if
+    a_h is modelled. Two models of a_h run as an IMM (model probabilities from the likelihood of
+    the 2-D innovation, Markov switching rates in `tuning`):
+
+    - still base: a_h ≡ 0, a complementary filter on β, b (the gyro against θ);
+    - moving base: a_h Ornstein-Uhlenbeck (`moving_accel_sd`, `moving_accel_time`); β is carried
+      by the gyro and anchored by the vertical part, as far as g̃ sin φ allows.
+
+    Start (first sample, after `reset`, a gap above `max_gap`, a stamp that did not increase, or
+    an unknown rate): the still model from β = θ, the moving one from β = θ ± acos(g / g̃), the
+    sign that makes |β| smaller (a body starts near upright). The learned bias survives restarts,
+    not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
+    propagates; without a usable rate β is unknown (NaN) until the next measurement.
     """
 
-    def __init__(self, gravity, noise_sigmas=PHI_NOISE_SIGMAS, time_constant=BETA_TIME_CONSTANT):
+    def __init__(self, gravity, tuning=None):
         self._gravity = float(gravity)
-        self._noise_sigmas = float(noise_sigmas)
-        self._time_constant = float(time_constant)
+        self._tuning = GravityTuning() if tuning is None else tuning
         self.reset()
 
     def reset(self):
-        """Forget β̂."""
+        """Forget β and the learned gyro bias."""
         self._t = math.nan
-        self._beta_hat = math.nan
+        self._rate = math.nan
+        self._models = None
+        self._bias, self._bias_variance = 0.0, self._tuning.bias_sd ** 2
 
-    def tilt_magnitude(self, g_tilde, g_tilde_variance):
-        """Return |φ| from g̃ and its variance: 0 within noise below gravity, NaN further below."""
-        gravity = self._gravity
-        if g_tilde >= gravity:
-            return math.acos(gravity / g_tilde)
-        # The floor covers rounding when the variance is zero (noise-free input).
-        margin = self._noise_sigmas * math.sqrt(max(g_tilde_variance, 0.0)) + 1e-12 * gravity
-        if gravity - g_tilde <= margin:
-            return 0.0
-        return math.nan
+    @property
+    def gyro_bias_estimate(self):
+        """Residual gyro bias (rad/s) as currently estimated (0 before the first sample)."""
+        return self._bias
 
-    def update(self, t, theta, g_tilde, g_tilde_variance, omega):
-        """Return (phi, beta) at time t from θ, g̃, var g̃ and the body rate ω (rad/s)."""
+    def update(self, t, s, c, s_variance, c_variance, sc_covariance, rate, rate_variance):
+        """Return (β, var β) at time t from S, C, their covariance and the body rate (rad/s)."""
+        tun = self._tuning
         dt = t - self._t
         self._t = t
-        beta_hat = self._beta_hat
-        if not dt > 0.0:
-            beta_hat = math.nan
-        elif omega == omega:
-            beta_hat += omega * dt
-        phi = self.tilt_magnitude(g_tilde, g_tilde_variance)
-        if phi != phi or theta != theta:
-            self._beta_hat = beta_hat
-            return math.nan, math.nan
-        if beta_hat == beta_hat:
-            gain = dt / (self._time_constant + dt)
+        rate_ok = math.isfinite(rate) and rate_variance >= 0.0 and math.isfinite(rate_variance)
+        measured = math.isfinite(s + c + s_variance + c_variance + sc_covariance)
+        previous, self._rate = self._rate, rate if rate_ok else math.nan
+        if self._models is not None and not (0.0 < dt <= tun.max_gap and rate_ok
+                                        and previous == previous):
+            self._models = None
+        if self._models is None:
+            if not measured:
+                return math.nan, math.nan
+            self._start(s, c, s_variance, c_variance, sc_covariance)
         else:
-            beta_hat, gain = 0.0, 1.0
-        if abs(theta - phi - beta_hat) < abs(theta + phi - beta_hat):
-            phi = -phi
-        beta = theta + phi
-        # While |φ| is within noise of 0 either sign is as likely: following the chosen one would
-        # lock β̂ onto a branch and bias β by the noise of |φ|; following θ keeps the choice fair.
-        significant = g_tilde - self._gravity > self._noise_sigmas * math.sqrt(
-            max(g_tilde_variance, 0.0))
-        self._beta_hat = beta_hat + gain * ((beta if significant else theta) - beta_hat)
-        return phi, beta
+            # Trapezoid: β(t) − β(t − dt) is exact for a rate linear in time.
+            self._predict(dt, 0.5 * (previous + rate), rate_variance)
+            if measured:
+                self._correct(s, c, s_variance, c_variance, sc_covariance)
+        return self._output()
+
+    def _start(self, s, c, var_s, var_c, cov):
+        tun = self._tuning
+        g = self._gravity
+        g2 = s * s + c * c
+        g_tilde = math.sqrt(g2)
+        theta = math.atan2(s, c)
+        var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
+        var_g = max((s * s * var_s + 2.0 * s * c * cov + c * c * var_c) / g2, _MIN_VARIANCE)
+        a = math.sqrt(max(g2 - g * g, 0.0))
+        phi = math.atan2(a, g)
+        if abs(theta - phi) < abs(theta + phi):
+            a, phi = -a, -phi
+        # var a = (g̃ / a)² var g̃ from a² = g̃² − g², bounded where a is within noise of 0.
+        var_a = min(tun.moving_accel_sd ** 2,
+                    g2 * var_g / max(a * a, g_tilde * math.sqrt(var_g)))
+        slope = g / g2  # dφ/da
+        bias, var_bias = self._bias, self._bias_variance
+        self._models = [
+            ([theta, bias, 0.0], [[var_theta, 0.0, 0.0], [0.0, var_bias, 0.0], [0.0, 0.0, 0.0]]),
+            ([theta + phi, bias, a], [[var_theta + slope * slope * var_a, 0.0, slope * var_a],
+                                      [0.0, var_bias, 0.0], [slope * var_a, 0.0, var_a]])]
+        rates = tun.to_moving_rate + tun.to_still_rate
+        self._mu = (tun.to_still_rate / rates, tun.to_moving_rate / rates)
+
+    def _predict(self, dt, rate, rate_variance):
+        """Mix the two models and propagate them over dt with the mean body rate."""
+        tun = self._tuning
+        mu_still, mu_moving = self._mu
+        to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
+        to_still = 1.0 - math.exp(-tun.to_still_rate * dt)
+        prior = ((1.0 - to_moving) * mu_still + to_still * mu_moving,
+                 to_moving * mu_still + (1.0 - to_still) * mu_moving)
+        (x0, p0), (x1, p1) = self._models
+        dx = [u - v for u, v in zip(x0, x1)]
+        decay = math.exp(-dt / tun.moving_accel_time)
+        models = []
+        # weight of the still model in the mixed start of model j, and a_h's decay in model j
+        for j, (w0, f) in enumerate((((1.0 - to_moving) * mu_still / prior[0], 0.0),
+                                     (to_moving * mu_still / prior[1], decay))):
+            w1 = 1.0 - w0
+            spread = w0 * w1
+            (b, g, a) = [w0 * u + w1 * v for u, v in zip(x0, x1)]
+            ((pbb, pbg, pba), (_, pgg, pga), (_, _, paa)) = [
+                [w0 * u + w1 * v + spread * di * dk for u, v, dk in zip(r0, r1, dx)]
+                for r0, r1, di in zip(p0, p1, dx)]
+            # β' = β + (ω − b) dt, b' = b, a' = f a
+            pbb += dt * (dt * pgg - 2.0 * pbg) + rate_variance * dt * dt
+            pbg -= dt * pgg
+            pba = f * (pba - dt * pga)
+            pga *= f
+            paa = f * f * paa + tun.moving_accel_sd ** 2 * (1.0 - f * f) if j else 0.0
+            pgg += tun.bias_walk * dt
+            models.append(([b + (rate - g) * dt, g, f * a],
+                           [[pbb, pbg, pba], [pbg, pgg, pga], [pba, pga, paa]]))
+        self._models = models
+        self._mu = prior
+
+    def _correct(self, s, c, var_s, var_c, cov):
+        """Update both models with (S, C) and reweight them by the innovation likelihood."""
+        tun = self._tuning
+        g = self._gravity
+        models, likelihood = [], []
+        for (b, bias, a), p in self._models:
+            sin_b, cos_b = math.sin(b), math.cos(b)
+            s_pred = g * sin_b - a * cos_b
+            c_pred = g * cos_b + a * sin_b
+            # rows of H over (β, a): (C, −cos β) and (−S, sin β); P Hᵀ for each state
+            ph = [(pr[0] * c_pred - pr[2] * cos_b, -pr[0] * s_pred + pr[2] * sin_b) for pr in p]
+            s00 = ph[0][0] * c_pred - ph[2][0] * cos_b + var_s + _MIN_VARIANCE
+            s01 = ph[0][1] * c_pred - ph[2][1] * cos_b + cov
+            s11 = -ph[0][1] * s_pred + ph[2][1] * sin_b + var_c + _MIN_VARIANCE
+            det = s00 * s11 - s01 * s01
+            i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+            n0, n1 = s - s_pred, c - c_pred
+            gain = [(u * i00 + v * i01, u * i01 + v * i11) for u, v in ph]
+            x = [v + k0 * n0 + k1 * n1 for v, (k0, k1) in zip((b, bias, a), gain)]
+            p = [[pr[m] - k0 * ph[m][0] - k1 * ph[m][1] for m in range(3)]
+                 for pr, (k0, k1) in zip(p, gain)]
+            models.append((x, p))
+            # -2 log-likelihood of the sample
+            likelihood.append(n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
+                              + math.log(det))
+        self._models = models
+        best = min(likelihood)
+        still, moving = (max(m * math.exp(-0.5 * (v - best)), tun.probability_floor)
+                         for m, v in zip(self._mu, likelihood))
+        self._mu = (still / (still + moving), moving / (still + moving))
+
+    def _output(self):
+        """Return the mixture's β and var β; keep its bias as the learned one."""
+        mu0, mu1 = self._mu
+        ((b0, g0, _), p0), ((b1, g1, _), p1) = self._models
+        spread = mu0 * mu1
+        beta = mu0 * b0 + mu1 * b1
+        var_beta = mu0 * p0[0][0] + mu1 * p1[0][0] + spread * (b0 - b1) ** 2
+        self._bias = mu0 * g0 + mu1 * g1
+        self._bias_variance = mu0 * p0[1][1] + mu1 * p1[1][1] + spread * (g0 - g1) ** 2
+        return beta, var_beta

@@ -48,9 +48,9 @@ import math
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
-from vdi_estimator.estimate import DeaTiltResolver
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import geometry_lengths
+from vdi_estimator.estimate import GravityAngleFilter
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
@@ -135,7 +135,7 @@ class FusedEstimator:
                                            gyro_bias, accel_bias)
         self._distance, self._baseline = geometry_lengths(geometry)
         self._tuning = FusedTuning() if tuning is None else tuning
-        self._tilt = DeaTiltResolver(gravity)
+        self._gravity_angle = GravityAngleFilter(gravity)
         self._noise_dt = self._transition_dt = math.nan
         self.reset()
 
@@ -174,7 +174,7 @@ class FusedEstimator:
     def reset(self):
         """Forget the history, the learned gyro bias included (back to gyro_bias)."""
         self._closed.reset()
-        self._tilt.reset()
+        self._gravity_angle.reset()
         self._bias = self._closed.gyro_bias
         self._bias_variance = self._tuning.bias_sd ** 2
         self._x = None
@@ -262,8 +262,14 @@ class FusedEstimator:
     def _output(self, t, combined):
         """Return the Estimate fields from theta on; φ, β from the tilt resolver."""
         theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g, omega = combined[:8]
-        phi, beta = self._tilt.update(t, theta, g_tilde, var_g, omega)
-        return theta, rate, omega_dot, g_tilde, phi, beta, var_theta, var_rate, var_g
+        sin_t, cos_t = math.sin(theta), math.cos(theta)
+        s, c = g_tilde * sin_t, g_tilde * cos_t
+        beta, var_beta = self._gravity_angle.update(
+            t, s, c, sin_t * sin_t * var_g + c * c * var_theta,
+            cos_t * cos_t * var_g + s * s * var_theta, sin_t * cos_t * var_g - s * c * var_theta,
+            omega, var_rate)
+        return (theta, rate, omega_dot, g_tilde, beta - theta, beta, var_theta, var_rate, var_g,
+                var_beta)
 
     def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
         """(Re)start both models from the closed form, keeping the learned gyro bias."""
