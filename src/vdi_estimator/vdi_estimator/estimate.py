@@ -138,11 +138,15 @@ def classify(bad_accel, bad_gyro, bad_variance, free_fall, out_of_plane_motion, 
 class GravityTuning:
     """Base-acceleration model and regime switching of GravityAngleFilter."""
 
-    moving_accel_sd: float = 10.0     # m/s^2, stationary sd of a_h while the base moves
-    moving_accel_time: float = 1.0    # s, correlation time of a_h while the base moves
-    bias_sd: float = 0.001            # rad/s, initial uncertainty of the residual gyro bias
+    start_accel_sd: float = 10.0      # m/s^2, bound of the sd of a_h at a start
+    still_accel_sd: float = 0.02      # m/s^2, stationary sd of a_h on a still base
+    still_accel_time: float = 1.0     # s, its correlation time
+    accel_walk: float = 0.01          # (m/s^2)^2/s, random walk of a_h while the base moves
+    accel_time: float = 100.0         # s, mean-reversion time of a_h while the base moves
+    jump_nis: float = 9.0             # normalized a_h innovation beyond which a_h jumps
+    bias_sd: float = 5e-5             # rad/s, initial uncertainty of the residual gyro bias
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
-    to_moving_rate: float = 0.01      # 1/s, switching rate still -> moving base
+    to_moving_rate: float = 0.001     # 1/s, switching rate still -> moving base
     to_still_rate: float = 0.1        # 1/s, switching rate moving -> still base
     probability_floor: float = 1e-6   # neither model is ever ruled out
     max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
@@ -230,7 +234,7 @@ class GravityAngleFilter:
         if abs(theta - phi) < abs(theta + phi):
             a, phi = -a, -phi
         # var a = (g̃ / a)² var g̃ from a² = g̃² − g², bounded where a is within noise of 0.
-        var_a = min(tun.moving_accel_sd ** 2,
+        var_a = min(tun.start_accel_sd ** 2,
                     g2 * var_g / max(a * a, g_tilde * math.sqrt(var_g)))
         slope = g / g2  # dφ/da
         bias, var_bias = self._bias, self._bias_variance
@@ -238,8 +242,16 @@ class GravityAngleFilter:
             ([theta, bias, 0.0], [[var_theta, 0.0, 0.0], [0.0, var_bias, 0.0], [0.0, 0.0, 0.0]]),
             ([theta + phi, bias, a], [[var_theta + slope * slope * var_a, 0.0, slope * var_a],
                                       [0.0, var_bias, 0.0], [slope * var_a, 0.0, var_a]])]
-        rates = tun.to_moving_rate + tun.to_still_rate
-        self._mu = (tun.to_still_rate / rates, tun.to_moving_rate / rates)
+        # Model probabilities: the stationary ones of the switching, times the likelihood of g̃:
+        # g̃ − g ~ N(0, var g̃) on a still base; with a_h ~ N(0, σ²) the excess a_h² / 2g has
+        # mean σ² / 2g and variance σ⁴ / 2g² on a moving one.
+        excess = g_tilde - g
+        spread = tun.start_accel_sd ** 2 / (2.0 * g)
+        moving_var = var_g + 2.0 * spread * spread
+        misfit = (excess * excess / var_g + math.log(var_g)
+                  - (excess - spread) ** 2 / moving_var - math.log(moving_var))
+        still = tun.to_still_rate * math.exp(-0.5 * min(misfit, 700.0))
+        self._mu = (still / (still + tun.to_moving_rate), tun.to_moving_rate / (still + tun.to_moving_rate))
 
     def _predict(self, dt, rate, rate_variance):
         """Mix the two models and propagate them over dt with the mean body rate."""
@@ -251,10 +263,13 @@ class GravityAngleFilter:
                  to_moving * mu_still + (1.0 - to_still) * mu_moving)
         (x0, p0), (x1, p1) = self._models
         dx = [u - v for u, v in zip(x0, x1)]
-        decay = math.exp(-dt / tun.moving_accel_time)
+        decay = math.exp(-dt / tun.accel_time)
+        still_decay = math.exp(-dt / tun.still_accel_time)
+        accel_noise = (tun.still_accel_sd ** 2 * (1.0 - still_decay * still_decay),
+                       0.5 * tun.accel_walk * tun.accel_time * (1.0 - decay * decay))
         models = []
         # weight of the still model in the mixed start of model j, and a_h's decay in model j
-        for j, (w0, f) in enumerate((((1.0 - to_moving) * mu_still / prior[0], 0.0),
+        for j, (w0, f) in enumerate((((1.0 - to_moving) * mu_still / prior[0], still_decay),
                                      (to_moving * mu_still / prior[1], decay))):
             w1 = 1.0 - w0
             spread = w0 * w1
@@ -267,7 +282,7 @@ class GravityAngleFilter:
             pbg -= dt * pgg
             pba = f * (pba - dt * pga)
             pga *= f
-            paa = f * f * paa + tun.moving_accel_sd ** 2 * (1.0 - f * f) if j else 0.0
+            paa = f * f * paa + accel_noise[j]
             pgg += tun.bias_walk * dt
             models.append(([b + (rate - g) * dt, g, f * a],
                            [[pbb, pbg, pba], [pbg, pgg, pga], [pba, pga, paa]]))
@@ -279,18 +294,27 @@ class GravityAngleFilter:
         tun = self._tuning
         g = self._gravity
         models, likelihood = [], []
-        for (b, bias, a), p in self._models:
+        for j, ((b, bias, a), p) in enumerate(self._models):
             sin_b, cos_b = math.sin(b), math.cos(b)
             s_pred = g * sin_b - a * cos_b
             c_pred = g * cos_b + a * sin_b
+            n0, n1 = s - s_pred, c - c_pred
+            if j:
+                # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
+                # var a_h to match (covariance matching), so a_h follows within a sample.
+                nu_h = sin_b * n1 - cos_b * n0
+                spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov
+                          + sin_b * sin_b * var_c + p[2][2] + g * g * p[0][0])
+                if nu_h * nu_h > tun.jump_nis * spread:
+                    p[2][2] += nu_h * nu_h - spread
             # rows of H over (β, a): (C, −cos β) and (−S, sin β); P Hᵀ for each state
             ph = [(pr[0] * c_pred - pr[2] * cos_b, -pr[0] * s_pred + pr[2] * sin_b) for pr in p]
             s00 = ph[0][0] * c_pred - ph[2][0] * cos_b + var_s + _MIN_VARIANCE
             s01 = ph[0][1] * c_pred - ph[2][1] * cos_b + cov
             s11 = -ph[0][1] * s_pred + ph[2][1] * sin_b + var_c + _MIN_VARIANCE
-            det = s00 * s11 - s01 * s01
+            # Rounding can leave a noise-free S barely positive definite: keep det > 0.
+            det = max(s00 * s11 - s01 * s01, 1e-9 * s00 * s11)
             i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-            n0, n1 = s - s_pred, c - c_pred
             gain = [(u * i00 + v * i01, u * i01 + v * i11) for u, v in ph]
             x = [v + k0 * n0 + k1 * n1 for v, (k0, k1) in zip((b, bias, a), gain)]
             p = [[pr[m] - k0 * ph[m][0] - k1 * ph[m][1] for m in range(3)]
