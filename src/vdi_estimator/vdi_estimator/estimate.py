@@ -139,6 +139,7 @@ class GravityTuning:
     """Base-acceleration model and regime switching of GravityAngleFilter."""
 
     start_accel_sd: float = 10.0      # m/s^2, bound of the sd of a_h at a start
+    start_beta_sd: float = 0.5        # rad, prior sd of β at a start (a body starts near upright)
     still_accel_sd: float = 0.02      # m/s^2, stationary sd of a_h on a still base
     still_accel_time: float = 1.0     # s, its correlation time
     accel_walk: float = 0.01          # (m/s^2)^2/s, random walk of a_h while the base moves
@@ -148,7 +149,8 @@ class GravityTuning:
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
     to_moving_rate: float = 0.001     # 1/s, switching rate still -> moving base
     to_still_rate: float = 0.1        # 1/s, switching rate moving -> still base
-    probability_floor: float = 1e-6   # neither model is ever ruled out
+    probability_floor: float = 1e-3   # neither model is ruled out (keeps its own state)
+    branch_floor: float = 1e-9        # a sign-of-φ branch less likely than this is dropped
     max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
 
 
@@ -191,7 +193,7 @@ class GravityAngleFilter:
         """Forget β and the learned gyro bias."""
         self._t = math.nan
         self._rate = math.nan
-        self._models = None
+        self._branches = []
         self._bias, self._bias_variance = 0.0, self._tuning.bias_sd ** 2
 
     @property
@@ -207,19 +209,40 @@ class GravityAngleFilter:
         rate_ok = math.isfinite(rate) and rate_variance >= 0.0 and math.isfinite(rate_variance)
         measured = math.isfinite(s + c + s_variance + c_variance + sc_covariance)
         previous, self._rate = self._rate, rate if rate_ok else math.nan
-        if self._models is not None and not (0.0 < dt <= tun.max_gap and rate_ok
-                                        and previous == previous):
-            self._models = None
-        if self._models is None:
+        if self._branches and not (0.0 < dt <= tun.max_gap and rate_ok and previous == previous):
+            self._branches = []
+        if not self._branches:
             if not measured:
                 return math.nan, math.nan
             self._start(s, c, s_variance, c_variance, sc_covariance)
         else:
-            # Trapezoid: β(t) − β(t − dt) is exact for a rate linear in time.
-            self._predict(dt, 0.5 * (previous + rate), rate_variance)
-            if measured:
-                self._correct(s, c, s_variance, c_variance, sc_covariance)
+            branches = []
+            for weight, models, mu in self._branches:
+                # Trapezoid: β(t) − β(t − dt) is exact for a rate linear in time.
+                models, mu = self._predict(models, mu, dt, 0.5 * (previous + rate),
+                                           rate_variance)
+                if measured:
+                    models, mu, log_likelihood = self._correct(models, mu, s, c, s_variance,
+                                                               c_variance, sc_covariance)
+                    weight += log_likelihood
+                branches.append([weight, models, mu])
+            self._branches = self._prune(branches)
         return self._output()
+
+    def _prune(self, branches):
+        """Drop the unlikely branches and those that met a likelier one; likeliest first."""
+        branches.sort(key=lambda b: -b[0])
+        top = branches[0][0]
+        kept = []
+        for weight, models, mu in branches:
+            # branches meet when their moving models do (the still ones always agree)
+            (beta, _, _), p = models[1]
+            if weight - top < math.log(self._tuning.branch_floor) or any(
+                    (beta - k[1][1][0][0]) ** 2 < 0.01 * (p[0][0] + k[1][1][1][0][0])
+                    for k in kept):
+                continue
+            kept.append([weight - top, models, mu])
+        return kept
 
     def _start(self, s, c, var_s, var_c, cov):
         tun = self._tuning
@@ -229,19 +252,19 @@ class GravityAngleFilter:
         theta = math.atan2(s, c)
         var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
         var_g = max((s * s * var_s + 2.0 * s * c * cov + c * c * var_c) / g2, _MIN_VARIANCE)
-        a = math.sqrt(max(g2 - g * g, 0.0))
-        phi = math.atan2(a, g)
-        if abs(theta - phi) < abs(theta + phi):
-            a, phi = -a, -phi
-        # var a = (g̃ / a)² var g̃ from a² = g̃² − g², bounded where a is within noise of 0.
-        var_a = min(tun.start_accel_sd ** 2,
-                    g2 * var_g / max(a * a, g_tilde * math.sqrt(var_g)))
+        # |a_h| from a_h² = g̃² − g², var a_h = (g̃ / a_h)² var g̃; below 3 sigma of g̃ it is
+        # within noise of 0: |a_h| up to the floor below is invisible in one sample. The moving
+        # models start off that floor, not at a_h = 0: there the sign of a_h is a saddle that
+        # noise, not the data, would decide.
+        floor = math.sqrt(6.0 * g_tilde * math.sqrt(var_g))
+        magnitude = max(math.sqrt(max(g2 - g * g, 0.0)), floor)
+        var_a = min(tun.start_accel_sd ** 2, g2 * var_g / (magnitude * magnitude))
         slope = g / g2  # dφ/da
         bias, var_bias = self._bias, self._bias_variance
-        self._models = [
-            ([theta, bias, 0.0], [[var_theta, 0.0, 0.0], [0.0, var_bias, 0.0], [0.0, 0.0, 0.0]]),
-            ([theta + phi, bias, a], [[var_theta + slope * slope * var_a, 0.0, slope * var_a],
-                                      [0.0, var_bias, 0.0], [slope * var_a, 0.0, var_a]])]
+        still = ([theta, bias, 0.0],
+                 [[var_theta, 0.0, 0.0], [0.0, var_bias, 0.0], [0.0, 0.0, 0.0]])
+        moving_p = [[var_theta + slope * slope * var_a, 0.0, slope * var_a],
+                    [0.0, var_bias, 0.0], [slope * var_a, 0.0, var_a]]
         # Model probabilities: the stationary ones of the switching, times the likelihood of g̃:
         # g̃ − g ~ N(0, var g̃) on a still base; with a_h ~ N(0, σ²) the excess a_h² / 2g has
         # mean σ² / 2g and variance σ⁴ / 2g² on a moving one.
@@ -250,18 +273,32 @@ class GravityAngleFilter:
         moving_var = var_g + 2.0 * spread * spread
         misfit = (excess * excess / var_g + math.log(var_g)
                   - (excess - spread) ** 2 / moving_var - math.log(moving_var))
-        still = tun.to_still_rate * math.exp(-0.5 * min(misfit, 700.0))
-        self._mu = (still / (still + tun.to_moving_rate), tun.to_moving_rate / (still + tun.to_moving_rate))
+        odds = tun.to_still_rate / tun.to_moving_rate * math.exp(-0.5 * min(misfit, 700.0))
+        mu = (odds / (odds + 1.0), 1.0 / (odds + 1.0))
+        # The sign of φ is not in one sample: a branch for each sign that leaves the body above
+        # the ground; the gyro tells them apart as soon as the DEA moves (see _prune).
+        self._branches = []
+        for a in (magnitude, -magnitude):
+            phi = math.atan2(a, g)
+            beta = theta + phi
+            if abs(beta) < 0.5 * math.pi:
+                moving = ([beta, bias, a], [row[:] for row in moving_p])
+                # a body starts near upright: prior N(0, start_beta_sd²) on β
+                prior = -0.5 * (beta / tun.start_beta_sd) ** 2
+                self._branches.append([prior, [still, moving], mu])
+        if not self._branches:
+            self._branches.append([0.0, [still, ([theta, bias, 0.0], moving_p)], mu])
+        self._branches = self._prune(self._branches)
 
-    def _predict(self, dt, rate, rate_variance):
+    def _predict(self, models, mu, dt, rate, rate_variance):
         """Mix the two models and propagate them over dt with the mean body rate."""
         tun = self._tuning
-        mu_still, mu_moving = self._mu
+        mu_still, mu_moving = mu
         to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
         to_still = 1.0 - math.exp(-tun.to_still_rate * dt)
         prior = ((1.0 - to_moving) * mu_still + to_still * mu_moving,
                  to_moving * mu_still + (1.0 - to_still) * mu_moving)
-        (x0, p0), (x1, p1) = self._models
+        (x0, p0), (x1, p1) = models
         dx = [u - v for u, v in zip(x0, x1)]
         decay = math.exp(-dt / tun.accel_time)
         still_decay = math.exp(-dt / tun.still_accel_time)
@@ -286,15 +323,18 @@ class GravityAngleFilter:
             pgg += tun.bias_walk * dt
             models.append(([b + (rate - g) * dt, g, f * a],
                            [[pbb, pbg, pba], [pbg, pgg, pga], [pba, pga, paa]]))
-        self._models = models
-        self._mu = prior
+        return models, prior
 
-    def _correct(self, s, c, var_s, var_c, cov):
-        """Update both models with (S, C) and reweight them by the innovation likelihood."""
+    def _correct(self, models, mu, s, c, var_s, var_c, cov):
+        """
+        Update both models with (S, C); return them, their probabilities and the likelihood.
+
+        The log-likelihood of the sample is up to a constant common to every branch.
+        """
         tun = self._tuning
         g = self._gravity
-        models, likelihood = [], []
-        for j, ((b, bias, a), p) in enumerate(self._models):
+        updated, likelihood = [], []
+        for j, ((b, bias, a), p) in enumerate(models):
             sin_b, cos_b = math.sin(b), math.cos(b)
             s_pred = g * sin_b - a * cos_b
             c_pred = g * cos_b + a * sin_b
@@ -319,23 +359,38 @@ class GravityAngleFilter:
             x = [v + k0 * n0 + k1 * n1 for v, (k0, k1) in zip((b, bias, a), gain)]
             p = [[pr[m] - k0 * ph[m][0] - k1 * ph[m][1] for m in range(3)]
                  for pr, (k0, k1) in zip(p, gain)]
-            models.append((x, p))
+            updated.append((x, p))
             # -2 log-likelihood of the sample
             likelihood.append(n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
                               + math.log(det))
-        self._models = models
         best = min(likelihood)
-        still, moving = (max(m * math.exp(-0.5 * (v - best)), tun.probability_floor)
-                         for m, v in zip(self._mu, likelihood))
-        self._mu = (still / (still + moving), moving / (still + moving))
+        weights = [m * math.exp(-0.5 * (v - best)) for m, v in zip(mu, likelihood)]
+        total = weights[0] + weights[1]
+        still, moving = (max(w / total, tun.probability_floor) for w in weights)
+        return (updated, (still / (still + moving), moving / (still + moving)),
+                math.log(total) - 0.5 * best)
 
     def _output(self):
-        """Return the mixture's β and var β; keep its bias as the learned one."""
-        mu0, mu1 = self._mu
-        ((b0, g0, _), p0), ((b1, g1, _), p1) = self._models
-        spread = mu0 * mu1
-        beta = mu0 * b0 + mu1 * b1
-        var_beta = mu0 * p0[0][0] + mu1 * p1[0][0] + spread * (b0 - b1) ** 2
-        self._bias = mu0 * g0 + mu1 * g1
-        self._bias_variance = mu0 * p0[1][1] + mu1 * p1[1][1] + spread * (g0 - g1) ** 2
+        """
+        Return β and var β of the branch mixture; keep the likeliest branch's bias.
+
+        While the sign of φ is undecided the mean lies between the branches and the variance
+        covers both: β is honestly unknown to ± |φ| there.
+        """
+        weights = [math.exp(w) for w, _, _ in self._branches]
+        total = sum(weights)
+        moments = [_mixture(models, mu, 0) for _, models, mu in self._branches]
+        beta = sum(w * m for w, (m, _) in zip(weights, moments)) / total
+        var_beta = sum(w * (v + (m - beta) ** 2) for w, (m, v) in zip(weights, moments)) / total
+        _, models, mu = self._branches[0]
+        self._bias, self._bias_variance = _mixture(models, mu, 1)
         return beta, var_beta
+
+
+def _mixture(models, mu, i):
+    """Return the mean and variance of state i of the two-model mixture."""
+    mu0, mu1 = mu
+    (x0, p0), (x1, p1) = models
+    mean0, mean1 = x0[i], x1[i]
+    return (mu0 * mean0 + mu1 * mean1,
+            mu0 * p0[i][i] + mu1 * p1[i][i] + mu0 * mu1 * (mean0 - mean1) ** 2)
