@@ -52,7 +52,8 @@ class Estimate:
     theta_variance: float
     theta_dot_variance: float
     g_tilde_variance: float
-    beta_variance: float
+    # NaN while β is unknown; the default keeps 11-field constructions (messages without it).
+    beta_variance: float = math.nan
 
 
 def geometry_lengths(geometry):
@@ -132,6 +133,19 @@ def classify(bad_accel, bad_gyro, bad_variance, free_fall, out_of_plane_motion, 
     if out_of_plane_motion:
         return STATUS_DEGRADED, MSG_OUT_OF_PLANE + '; ' + stale
     return STATUS_DEGRADED, stale
+
+
+def specific_force(theta, theta_variance, g_tilde, g_tilde_variance):
+    """
+    Return S = g̃ sin θ, C = g̃ cos θ, var S, var C and cov(S, C), θ and g̃ independent.
+
+    NaN in gives NaN out.
+    """
+    sin_t, cos_t = math.sin(theta), math.cos(theta)
+    s, c = g_tilde * sin_t, g_tilde * cos_t
+    return (s, c, sin_t * sin_t * g_tilde_variance + c * c * theta_variance,
+            cos_t * cos_t * g_tilde_variance + s * s * theta_variance,
+            sin_t * cos_t * g_tilde_variance - s * c * theta_variance)
 
 
 @dataclass(frozen=True)
@@ -253,11 +267,13 @@ class GravityAngleFilter:
         var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
         var_g = max((s * s * var_s + 2.0 * s * c * cov + c * c * var_c) / g2, _MIN_VARIANCE)
         # |a_h| from a_h² = g̃² − g², var a_h = (g̃ / a_h)² var g̃; below 3 sigma of g̃ it is
-        # within noise of 0: |a_h| up to the floor below is invisible in one sample. The moving
-        # models start off that floor, not at a_h = 0: there the sign of a_h is a saddle that
-        # noise, not the data, would decide.
+        # within noise of 0: |a_h| up to the floor below is invisible in one sample. Then the
+        # moving models start at a_h = 0 and at ±floor: at a_h = 0 alone the sign of a constant
+        # a_h would be a saddle that noise, not the data, decides.
         floor = math.sqrt(6.0 * g_tilde * math.sqrt(var_g))
-        magnitude = max(math.sqrt(max(g2 - g * g, 0.0)), floor)
+        magnitude = math.sqrt(max(g2 - g * g, 0.0))
+        candidates = (magnitude, -magnitude) if magnitude > floor else (floor, 0.0, -floor)
+        magnitude = max(magnitude, floor)
         var_a = min(tun.start_accel_sd ** 2, g2 * var_g / (magnitude * magnitude))
         slope = g / g2  # dφ/da
         bias, var_bias = self._bias, self._bias_variance
@@ -278,7 +294,7 @@ class GravityAngleFilter:
         # The sign of φ is not in one sample: a branch for each sign that leaves the body above
         # the ground; the gyro tells them apart as soon as the DEA moves (see _prune).
         self._branches = []
-        for a in (magnitude, -magnitude):
+        for a in candidates:
             phi = math.atan2(a, g)
             beta = theta + phi
             if abs(beta) < 0.5 * math.pi:

@@ -36,8 +36,9 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, θ̇ = ω − c (the rate of θ; equal to the bias-corrected gyro on a steady DEA),
-theta_ddot = ω̇, g̃, and their variances from the IMM covariance; φ, β from a DeaTiltResolver fed
-with the filtered θ, g̃ and ω. Accelerometer noise is taken as independent between axes and
+theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β (and beta_variance) from a
+GravityAngleFilter anchored by the closed form's specific force and propagated with the filtered
+ω; φ = β − θ. Accelerometer noise is taken as independent between axes and
 sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances and is ignored).
 """
 
@@ -51,6 +52,7 @@ from vdi_estimator.closed_form import ClosedFormEstimator
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import GravityAngleFilter
+from vdi_estimator.estimate import specific_force
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
@@ -254,20 +256,31 @@ class FusedEstimator:
             if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
                     and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
                 self._bias, self._bias_variance = out[8:]
-                return self._output(t, out)
+                return self._output(t, out, gyro, cf_theta, cf_theta_variance, cf_g_tilde,
+                                    cf_g_tilde_variance)
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
-        return self._output(t, self._combine())
+        return self._output(t, self._combine(), gyro, cf_theta, cf_theta_variance, cf_g_tilde,
+                            cf_g_tilde_variance)
 
-    def _output(self, t, combined):
-        """Return the Estimate fields from theta on; φ, β from the tilt resolver."""
+    def _output(self, t, combined, gyro, cf_theta, cf_theta_variance, cf_g_tilde,
+                cf_g_tilde_variance):
+        """
+        Return the Estimate fields from theta on; β from a GravityAngleFilter, φ = β − θ.
+
+        The filter gets what the closed form's gets (so β is the closed form's while the gyro is
+        valid): its specific force and the gyro less the configured bias, both white, unlike the
+        filtered θ, g̃, ω (ω only while the gyro is stale). The filter's learned bias is not used:
+        it is unobservable while the DEA moves, and learned wrong there.
+        """
         theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g, omega = combined[:8]
-        sin_t, cos_t = math.sin(theta), math.cos(theta)
-        s, c = g_tilde * sin_t, g_tilde * cos_t
+        if gyro is not None:
+            omega, var_omega = gyro[0] - self._closed.gyro_bias, gyro[1]
+        else:
+            var_omega = var_rate
         beta, var_beta = self._gravity_angle.update(
-            t, s, c, sin_t * sin_t * var_g + c * c * var_theta,
-            cos_t * cos_t * var_g + s * s * var_theta, sin_t * cos_t * var_g - s * c * var_theta,
-            omega, var_rate)
+            t, *specific_force(cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance),
+            omega, var_omega)
         return (theta, rate, omega_dot, g_tilde, beta - theta, beta, var_theta, var_rate, var_g,
                 var_beta)
 

@@ -1,0 +1,150 @@
+"""
+The gravity angle beta of both estimators against independent planar kinematics.
+
+Every sample from a settle time is checked, on still, swaying and accelerating bases; the seeds
+are not the ones the filter was tuned on (0-4) or validated on (100-109).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from vdi_estimator import make_estimator
+
+L, D = 2.0, 0.25
+GEOMETRY = (L, D)
+G = 9.81
+RATE = 100.0
+SIGMA_A = 1.57e-3 * math.sqrt(RATE / 2.0)      # datasheet densities at 100 Hz
+SIGMA_G = 2.62e-4 * math.sqrt(RATE / 2.0)
+MODES = ('closed_form', 'fused')
+SEEDS = (31, 32)
+
+
+def readings(beta, omega, omega_dot, a_h, seed):
+    """Return t, front, rear, gyro: accelerometers at P -+ d/2 x_b on a base accelerating a_h."""
+    beta, omega, omega_dot, a_h = np.broadcast_arrays(beta, omega, omega_dot, a_h)
+    theta = beta - np.arctan2(a_h, G)
+    g_tilde = np.hypot(a_h, G)
+    rng = np.random.default_rng(seed)
+    sensors = []
+    for s in (D / 2, -D / 2):
+        fx = -g_tilde * np.sin(theta) + L * omega_dot - s * omega ** 2
+        fz = g_tilde * np.cos(theta) - s * omega_dot - L * omega ** 2
+        exact = np.stack([fx, np.zeros_like(fx), fz], axis=-1)
+        sensors.append(exact + rng.normal(0.0, SIGMA_A, exact.shape))
+    t = np.arange(beta.size) / RATE
+    return t, sensors[0], sensors[1], omega + rng.normal(0.0, SIGMA_G, omega.size)
+
+
+def estimate(mode, beta, omega, omega_dot, a_h, seed):
+    t, front, rear, gyro = readings(beta, omega, omega_dot, a_h, seed)
+    est = make_estimator(mode, geometry=GEOMETRY, gravity=G)
+    return t, est.batch(t, front, rear, gyro, SIGMA_A ** 2, SIGMA_G ** 2)
+
+
+def sway(duration, tilt=0.0, amplitude=math.radians(10.0), frequency=0.5):
+    t = np.arange(int(round(duration * RATE))) / RATE
+    w = 2.0 * math.pi * frequency
+    return (tilt + amplitude * np.sin(w * t), amplitude * w * np.cos(w * t),
+            -amplitude * w * w * np.sin(w * t))
+
+
+def square(t, amplitude=2.0, period=4.0):
+    return np.where(np.floor(t / (0.5 * period)) % 2 == 0, amplitude, -amplitude)
+
+
+def swing(duration, sign=1.0, amplitude=3.0, hold=1.0):
+    """
+    Return beta, omega, omega_dot, a_h of a body held on the DEA: a_h = sign A for `hold` s, then
+    sign A cos(pi (t - hold)), so that phi swings between +-17 deg through 0 every second.
+    """
+    t = np.arange(int(round(duration * RATE))) / RATE
+    phase = math.pi * np.clip(t - hold, 0.0, None)
+    moving = t > hold
+    a = sign * amplitude * np.cos(phase)
+    a_dot = np.where(moving, -sign * amplitude * math.pi * np.sin(phase), 0.0)
+    a_ddot = np.where(moving, -sign * amplitude * math.pi ** 2 * np.cos(phase), 0.0)
+    q = G * G + a * a
+    return (np.arctan2(a, G), G * a_dot / q, G * a_ddot / q - 2 * G * a * a_dot ** 2 / q ** 2,
+            a)
+
+
+# Still base: beta is a complementary filter of the gyro against theta. With the gyro's
+# angle random walk q = sigma_g^2 dt and theta's noise R = sigma_theta^2 dt (0.735 deg at 100 Hz)
+# its error variance is q T / 2 + R / (2 T), minimal (0.03 deg) at T = sqrt(R / q) = 5 s and
+# 0.04 deg for the filter's slower anchor (T about 20 s, the a_h allowance of the still model).
+# The issue's targets (0.05 deg RMS, 0.2 deg per sample, 5 sigma) hold with that floor.
+@pytest.mark.parametrize('mode', MODES)
+@pytest.mark.parametrize('seed', SEEDS)
+@pytest.mark.parametrize('motion', ['tilt', 'sway'])
+def test_beta_on_a_still_base_every_sample(mode, seed, motion):
+    beta, omega, omega_dot = sway(30.0, math.radians(10.0), 0.0) if motion == 'tilt' else sway(30.0)
+    t, out = estimate(mode, beta, omega, omega_dot, 0.0, seed)
+    error = np.degrees(out['beta'] - beta)[t >= 2.0]
+    assert np.max(np.abs(error)) <= 0.2
+    assert np.sqrt(np.mean(error ** 2)) <= (0.05 if motion == 'tilt' else 0.1)
+    np.testing.assert_array_equal(out['phi'], out['beta'] - out['theta'])
+
+
+# Accelerating bases: a DEA step of 23 deg (a_h +-2 m/s^2, instantly) is taken by a_h within a
+# sample while the gyro carries beta; a DEA that swings through 0 every second (the body on it) is
+# anchored by the vertical specific force while |phi| is large and carried through the zero
+# crossings by the gyro. Bound: 0.5 deg, half the old fused estimate's max on the square wave
+# (0.93 deg) and about 2x the worst sample seen on the tuning seeds. On both bases the sign of
+# phi is unobservable until the DEA first moves (t = 2 s on the square wave, 1 s on the swing):
+# both signs fit every reading, beta is unknown to +-phi there and its variance must say so; the
+# first move decides, and the mirrored swing must decide the other way.
+@pytest.mark.parametrize('mode', MODES)
+@pytest.mark.parametrize('seed', SEEDS)
+@pytest.mark.parametrize('base', ['square', 'swing', 'mirrored swing'])
+def test_beta_on_an_accelerating_base_every_sample_and_no_branch_flip(mode, seed, base):
+    if base == 'square':
+        beta, omega, omega_dot = sway(20.0)
+        a_h = square(np.arange(beta.size) / RATE)
+        first_move = 2.0
+    else:
+        beta, omega, omega_dot, a_h = swing(20.0, -1.0 if base.startswith('mirrored') else 1.0)
+        first_move = 1.0
+    t, out = estimate(mode, beta, omega, omega_dot, a_h, seed)
+    # A constant a_h below 2.7 m/s^2 (3 sigma of one g_tilde) looks like a still base at first:
+    # the moving model needs a few tenths of a second of g_tilde to win.
+    undecided = (t >= 0.3) & (t < first_move)
+    assert np.all(np.abs(out['beta'] - beta)[undecided]
+                  <= 3.0 * np.sqrt(out['beta_variance'][undecided]))
+    # The decided branch is then anchored by the vertical specific force alone, sigma_beta =
+    # sigma_S / (g_tilde sin phi) = 3.6 deg a sample at phi = 11.5 deg (square wave): 3 sigma of
+    # its mean is within 0.5 deg after 4.5 s. The swing's |phi| is larger on average.
+    late = t >= (6.0 if base == 'square' else 3.0)
+    error = np.degrees(out['beta'] - beta)[late]
+    assert np.max(np.abs(error)) <= 0.5
+    # never on the mirrored branch theta - phi
+    mirrored = beta - 2.0 * np.arctan2(a_h, G)
+    leaning = np.abs(beta - mirrored)[late] > math.radians(1.0)
+    assert np.all((np.abs(out['beta'] - beta) < np.abs(out['beta'] - mirrored))[late][leaning])
+
+
+# beta_variance against the actual error, pooled over seeds: never overconfident (mean
+# normalized squared error <= 1.5, 99 % of the samples within 3 sigma; chi-square with one
+# degree of freedom has 99.7 %), and not vacuous (mean >= 0.05). It is conservative on a still
+# base (about 0.2-0.7): the still model allows a_h of 0.02 m/s^2 and the moving model keeps a
+# share of at least probability_floor.
+@pytest.mark.parametrize('base', ['still', 'square'])
+def test_beta_variance_is_consistent_with_the_error(base):
+    squared = []
+    for seed in SEEDS:
+        beta, omega, omega_dot = sway(20.0)
+        a_h = square(np.arange(beta.size) / RATE) if base == 'square' else 0.0
+        t, out = estimate('closed_form', beta, omega, omega_dot, a_h, seed)
+        late = t >= 2.0
+        squared.append(((out['beta'] - beta) ** 2 / out['beta_variance'])[late])
+    squared = np.concatenate(squared)
+    assert 0.05 <= np.mean(squared) <= 1.5
+    assert np.mean(squared <= 9.0) >= 0.99
+
+
+def test_beta_is_unknown_before_the_first_measurement():
+    est = make_estimator('closed_form', geometry=GEOMETRY, gravity=G)
+    front = rear = [math.nan, 0.0, G]
+    e = est.update(0.0, front, rear, 0.0, 1e-4, 1e-6)
+    assert math.isnan(e.beta) and math.isnan(e.beta_variance) and math.isnan(e.phi)
