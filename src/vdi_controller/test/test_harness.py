@@ -37,10 +37,6 @@ def acceleration(beta0_deg, target, **kwargs):
                     controller={'acceleration_target': target}, **kwargs)
 
 
-def last_second(result, values):
-    return values[result.t >= result.t[-1] - 1.0]
-
-
 def test_sampling_convention_and_determinism():
     result = run_closed_loop(torque(10.0, duration=1.0))
     # The truth at t_k carries the effort held since t_{k-1}; the first sample sees none.
@@ -100,6 +96,21 @@ def test_torque_mode_ten_degrees_matches_the_spec_reference():
     assert -760.0 <= result.effort_min <= -600.0 and 550.0 <= result.effort_max <= 700.0
 
 
+# The acceleration-mode defaults of the ROS node (controller_node.PRESETS, not importable here
+# without ROS): the paper's gains with the presets' bounds.
+ACCELERATION_PRESET = {'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4,
+                       'theta_hat_initial': [0.0] * 4, 'theta_hat_min': [0.0] * 4,
+                       'theta_hat_max': [50.0, 500.0, 1000.0, 1000.0], 'effort_limit': 5000.0,
+                       'max_inclination': 1.3}
+# Seeds neither tuned on (0-4) nor used to validate (100-109).
+HELD_OUT = (300, 301)
+
+
+def noisy_acceleration(beta0_deg, target, seed):
+    return Scenario(mode='acceleration', initial_beta=math.radians(beta0_deg), plant=PLANT,
+                    seed=seed, controller={**ACCELERATION_PRESET, 'acceleration_target': target})
+
+
 @pytest.mark.parametrize('beta0', [15.0, 20.0, 25.0, 30.0])
 def test_acceleration_dea_target(beta0):
     quiet = run_closed_loop(acceleration(beta0, 'dea', **QUIET))
@@ -108,12 +119,14 @@ def test_acceleration_dea_target(beta0):
     assert np.all(quiet.effort > 0.0)
     assert math.radians(47.0) < quiet.truth['beta'][-1] < math.radians(53.0)
     assert quiet.effort.max() < 3200.0
-    noisy = run_closed_loop(acceleration(beta0, 'dea'))
-    assert not noisy.fell and np.all(noisy.effort > 0.0)
-    # The base force passes the estimate's noise straight into a_h and so into the DEA: theta
-    # jitters by about 1 deg per sample (see the report); the body sits on the DEA on average.
-    assert abs(np.mean(last_second(noisy, noisy.truth['theta']))) < HALF_DEGREE
-    assert np.std(last_second(noisy, noisy.truth['beta'])) < math.radians(0.5)
+    for seed in HELD_OUT:
+        noisy = run_closed_loop(noisy_acceleration(beta0, 'dea', seed))
+        window = noisy.t >= 5.0
+        assert not noisy.fell and noisy.t[-1] == noisy.scenario.duration
+        # every sample on the DEA, the base force positive (applied and commanded)
+        assert np.all(np.abs(noisy.truth['theta'][window]) < HALF_DEGREE)
+        assert np.all(noisy.effort[window] > 0.0)
+        assert np.all(noisy.control['effort_unsaturated'][window] > 0.0)
 
 
 @pytest.mark.parametrize('beta0', [15.0, 30.0])
@@ -127,18 +140,19 @@ def test_acceleration_dea_continuous_limit_matches_the_spec_reference(beta0):
     assert 32.0 <= a_h.max() <= 37.0 and 11.0 <= a_h[-1] <= 13.0
 
 
-@pytest.mark.parametrize('beta0', [15.0, 20.0, 25.0, 30.0])
+@pytest.mark.parametrize('beta0', [10.0, 20.0, 30.0])
 def test_acceleration_upright_target(beta0):
     quiet = run_closed_loop(acceleration(beta0, 'upright', **QUIET))
     assert not quiet.fell and abs(quiet.truth['beta'][-1]) < HALF_DEGREE
     assert quiet.effort_min > -600.0 and quiet.effort_max < 3600.0
-    # beta = theta + acos(g / g~) is ill-conditioned near upright; the gyro's centripetal term
-    # keeps g~ quiet enough (with the accelerometers' it is 16x noisier, see the report).
-    noisy = run_closed_loop(acceleration(beta0, 'upright',
-                                         estimator={'centripetal_source': 'gyro'}))
-    beta = last_second(noisy, noisy.truth['beta'])
-    assert not noisy.fell
-    assert abs(np.mean(beta)) < HALF_DEGREE and np.sqrt(np.mean(beta ** 2)) < HALF_DEGREE
+    # The shipped centripetal_source ('accelerometers'): every sample upright from 6 s on, and
+    # the base no longer accelerating (a_h RMS over the last 2 s).
+    for seed in HELD_OUT:
+        noisy = run_closed_loop(noisy_acceleration(beta0, 'upright', seed))
+        assert not noisy.fell and noisy.t[-1] == noisy.scenario.duration
+        assert np.all(np.abs(noisy.truth['beta'][noisy.t >= 6.0]) < HALF_DEGREE)
+        a_h = noisy.truth['base_acceleration'][noisy.t >= noisy.t[-1] - 2.0]
+        assert np.sqrt(np.mean(a_h ** 2)) <= 1.0
 
 
 def test_square_wave_base_keeps_the_body_on_the_dea():

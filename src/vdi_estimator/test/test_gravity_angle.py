@@ -79,7 +79,8 @@ def swing(duration, sign=1.0, amplitude=3.0, hold=1.0):
 @pytest.mark.parametrize('seed', SEEDS)
 @pytest.mark.parametrize('motion', ['tilt', 'sway'])
 def test_beta_on_a_still_base_every_sample(mode, seed, motion):
-    beta, omega, omega_dot = sway(30.0, math.radians(10.0), 0.0) if motion == 'tilt' else sway(30.0)
+    amplitude = 0.0 if motion == 'tilt' else math.radians(10.0)
+    beta, omega, omega_dot = sway(30.0, math.radians(10.0) if motion == 'tilt' else 0.0, amplitude)
     t, out = estimate(mode, beta, omega, omega_dot, 0.0, seed)
     error = np.degrees(out['beta'] - beta)[t >= 2.0]
     assert np.max(np.abs(error)) <= 0.2
@@ -110,8 +111,8 @@ def test_beta_on_an_accelerating_base_every_sample_and_no_branch_flip(mode, seed
     # A constant a_h below 2.7 m/s^2 (3 sigma of one g_tilde) looks like a still base at first:
     # the moving model needs a few tenths of a second of g_tilde to win.
     undecided = (t >= 0.3) & (t < first_move)
-    assert np.all(np.abs(out['beta'] - beta)[undecided]
-                  <= 3.0 * np.sqrt(out['beta_variance'][undecided]))
+    sigma = np.sqrt(out['beta_variance'])
+    assert np.all((np.abs(out['beta'] - beta) <= 3.0 * sigma)[undecided])
     # The decided branch is then anchored by the vertical specific force alone, sigma_beta =
     # sigma_S / (g_tilde sin phi) = 3.6 deg a sample at phi = 11.5 deg (square wave): 3 sigma of
     # its mean is within 0.5 deg after 4.5 s. The swing's |phi| is larger on average.

@@ -168,8 +168,11 @@ class GravityTuning:
     max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
 
 
-# Floor of the measurement covariance, (m/s²)²: noise-free readings must not make it singular.
-_MIN_VARIANCE = 1e-12
+# Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: with
+# noise-free readings the filter must neither turn singular nor trust the trapezoid rule beyond
+# its error (ω̈ dt³ / 12 a step: 1e-4 rad/s of rate for ω̈ = 100 rad/s³ at 100 Hz).
+_MIN_VARIANCE = 1e-8
+_MIN_RATE_VARIANCE = 1e-8
 
 
 class GravityAngleFilter:
@@ -221,7 +224,8 @@ class GravityAngleFilter:
         dt = t - self._t
         self._t = t
         rate_ok = math.isfinite(rate) and rate_variance >= 0.0 and math.isfinite(rate_variance)
-        measured = math.isfinite(s + c + s_variance + c_variance + sc_covariance)
+        measured = math.isfinite(s + c + s_variance + c_variance + sc_covariance) and (
+            s * s + c * c > 0.0)
         previous, self._rate = self._rate, rate if rate_ok else math.nan
         if self._branches and not (0.0 < dt <= tun.max_gap and rate_ok and previous == previous):
             self._branches = []
@@ -236,8 +240,12 @@ class GravityAngleFilter:
                 models, mu = self._predict(models, mu, dt, 0.5 * (previous + rate),
                                            rate_variance)
                 if measured:
-                    models, mu, log_likelihood = self._correct(models, mu, s, c, s_variance,
-                                                               c_variance, sc_covariance)
+                    corrected = self._correct(models, mu, s, c, s_variance, c_variance,
+                                              sc_covariance)
+                    if corrected is None:
+                        self._start(s, c, s_variance, c_variance, sc_covariance)
+                        return self._output()
+                    models, mu, log_likelihood = corrected
                     weight += log_likelihood
                 branches.append([weight, models, mu])
             self._branches = self._prune(branches)
@@ -331,7 +339,7 @@ class GravityAngleFilter:
                 [w0 * u + w1 * v + spread * di * dk for u, v, dk in zip(r0, r1, dx)]
                 for r0, r1, di in zip(p0, p1, dx)]
             # β' = β + (ω − b) dt, b' = b, a' = f a
-            pbb += dt * (dt * pgg - 2.0 * pbg) + rate_variance * dt * dt
+            pbb += dt * (dt * pgg - 2.0 * pbg) + max(rate_variance, _MIN_RATE_VARIANCE) * dt * dt
             pbg -= dt * pgg
             pba = f * (pba - dt * pga)
             pga *= f
@@ -345,7 +353,8 @@ class GravityAngleFilter:
         """
         Update both models with (S, C); return them, their probabilities and the likelihood.
 
-        The log-likelihood of the sample is up to a constant common to every branch.
+        The log-likelihood of the sample is up to a constant common to every branch. None when
+        an innovation covariance is no longer positive definite (the caller restarts).
         """
         tun = self._tuning
         g = self._gravity
@@ -368,8 +377,9 @@ class GravityAngleFilter:
             s00 = ph[0][0] * c_pred - ph[2][0] * cos_b + var_s + _MIN_VARIANCE
             s01 = ph[0][1] * c_pred - ph[2][1] * cos_b + cov
             s11 = -ph[0][1] * s_pred + ph[2][1] * sin_b + var_c + _MIN_VARIANCE
-            # Rounding can leave a noise-free S barely positive definite: keep det > 0.
-            det = max(s00 * s11 - s01 * s01, 1e-9 * s00 * s11)
+            det = s00 * s11 - s01 * s01
+            if not (s00 > 0.0 and det > 1e-12 * s00 * s11):
+                return None  # lost positive definiteness (rounding on absurd readings)
             i00, i01, i11 = s11 / det, -s01 / det, s00 / det
             gain = [(u * i00 + v * i01, u * i01 + v * i11) for u, v in ph]
             x = [v + k0 * n0 + k1 * n1 for v, (k0, k1) in zip((b, bias, a), gain)]
