@@ -21,7 +21,11 @@ Scenarios (60 s each, --quick 20 s):
 
 Estimators:
   closed_form, fused   the VDI pair (FRONT/REAR) plus the gyro; they estimate θ, the angle to the
-                       DEA, and β = θ + φ (φ from g̃, sign from the gyro; assumes a_z = 0).
+                       DEA, and β, the angle to gravity, from the gyro anchored by the specific
+                       force at O (estimate.GravityAngleFilter; assumes a_z = 0, so the heave of
+                       'ship' is a model error for β); φ = β − θ. On 'square', 'dea_step' and
+                       'dea_held' the sign of φ is unobservable until the DEA first moves, at
+                       t = 2 s: the first β samples counted are the undecided ones.
   peers                ONE accelerometer at the sensor point P plus the same gyro; they estimate β,
                        the angle to gravity: accelerometer tilt atan2(−f_x, f_z), gyro integration
                        from the first tilt, a complementary filter (τ = 1 s), a 2-state Kalman
@@ -345,7 +349,7 @@ def main(argv=None):
           + (' (--quick)' if args.quick else ''))
     table('theta error vs truth THETA (angle to the DEA), RMS', rows, 0)
     table('theta error vs truth THETA, max |error|', rows, 1)
-    table('beta error vs truth BETA (angle to gravity), RMS; VDI: beta = theta + phi', rows, 2)
+    table('beta error vs truth BETA (angle to gravity), RMS; VDI: GravityAngleFilter', rows, 2)
     table('beta error vs truth BETA, max |error|', rows, 3)
     print('\nfused at 100 Hz against the targets (theta RMS; never worse than closed_form):')
     for (name, rate), res in rows.items():

@@ -28,8 +28,12 @@ Validity (first reason wins for INVALID; DEGRADED reasons are joined, see estima
 non-finite accelerometer reading, non-finite gyro reading (while gyro_valid), negative or
 non-finite variance, g̃ < min_g_tilde: INVALID. |f_y| of either accelerometer above
 6 σ_y + 0.5 m/s² (out-of-plane motion) or gyro_valid False: DEGRADED. Unusable quantities are NaN:
-everything from the accelerometers for a non-finite accelerometer reading, θ (and φ, β) in free
+everything from the accelerometers for a non-finite accelerometer reading, θ (and φ) in free
 fall, the variances for a bad variance.
+
+β, the angle to gravity, and beta_variance come from an estimate.GravityAngleFilter fed with
+S, C, their covariance and θ̇ (spec section 3c); φ = β − θ. While θ is NaN β is only propagated
+with θ̇; it is NaN until the first usable sample after reset.
 
 While the gyro is stale or non-finite, θ̇ is the last gyro rate integrated with the
 accelerometers' ω̇ (trapezoid; its variance grows by var ω̇ dt² a sample), the centripetal term
@@ -152,7 +156,7 @@ class ClosedFormEstimator:
         self._rear_bias = _bias_triple('rear_bias', rear_bias)
 
     def reset(self):
-        """Forget the history: the stale-gyro rate integration and β̂."""
+        """Forget the history: the stale-gyro rate integration, β and the learned gyro bias."""
         self._t = math.nan
         self._rate = math.nan
         self._rate_variance = math.nan
@@ -265,12 +269,9 @@ class ClosedFormEstimator:
             else:
                 theta = math.atan2(s, c)
                 var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
-        if theta == theta:
-            beta, var_beta = self._gravity_angle.update(t, s, c, var_s, var_c, cov, theta_dot,
-                                                        theta_dot_variance)
-        else:
-            beta, var_beta = self._gravity_angle.update(t, nan, nan, nan, nan, nan, theta_dot,
-                                                        theta_dot_variance)
+        # Without θ (free fall, a bad reading) β is only propagated with the rate.
+        measured = (s, c, var_s, var_c, cov) if theta == theta else (nan,) * 5
+        beta, var_beta = self._gravity_angle.update(t, *measured, theta_dot, theta_dot_variance)
         status, message = classify(bad_accel, bad_gyro, bad_variance, free_fall, oop, gyro_ok,
                                    theta_dot == theta_dot)
         return (status, message, theta, theta_dot, omega_dot, g_tilde, beta - theta, beta,

@@ -190,15 +190,27 @@ class GravityAngleFilter:
     a_h is modelled. Two models of a_h run as an IMM (model probabilities from the likelihood of
     the 2-D innovation, Markov switching rates in `tuning`):
 
-    - still base: a_h ≡ 0, a complementary filter on β, b (the gyro against θ);
-    - moving base: a_h Ornstein-Uhlenbeck (`moving_accel_sd`, `moving_accel_time`); β is carried
-      by the gyro and anchored by the vertical part, as far as g̃ sin φ allows.
+    - still base: a_h small and mean-reverting (`still_accel_sd`, `still_accel_time`): a
+      complementary filter of the gyro against θ, time constant about 20 s;
+    - moving base: a_h a slow random walk (`accel_walk`, mean reversion `accel_time`) whose
+      jumps (a normalized world-horizontal innovation above `jump_nis`) inflate var a_h to match;
+      β is carried by the gyro and anchored by the vertical part, as far as g̃ sin φ allows.
+
+    The bias prior `bias_sd` is the residual after a calibration at rest (set_gyro_bias of the
+    estimators): in a closed loop that commands a_h itself the still model's anchor is slightly
+    wrong, and a bias learned fast from it makes the loop drift (the acceleration loop's
+    `upright` target did).
 
     Start (first sample, after `reset`, a gap above `max_gap`, a stamp that did not increase, or
-    an unknown rate): the still model from β = θ, the moving one from β = θ ± acos(g / g̃), the
-    sign that makes |β| smaller (a body starts near upright). The learned bias survives restarts,
-    not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
-    propagates; without a usable rate β is unknown (NaN) until the next measurement.
+    an unknown rate): the still model from β = θ, the moving one from β = θ + φ with
+    |φ| = acos(g / g̃). The sign of φ is not in the readings while the DEA is steady, so a
+    branch (a full IMM) starts for each sign that keeps |β| < 90 deg (and one at a_h = 0 when
+    |a_h| is within noise), weighted by a prior N(0, `start_beta_sd`²) on β (a body starts near
+    upright) and then by the likelihood of every sample: once the DEA moves only the branch the
+    gyro agrees with fits. Branches that meet merge; β and var β are the branch mixture's, so
+    they say so while the sign is undecided. The learned bias survives restarts, not `reset`.
+    A sample without a usable measurement (NaN S or C, or variances) only propagates; without a
+    usable rate β is unknown (NaN) until the next measurement.
     """
 
     def __init__(self, gravity, tuning=None):
