@@ -168,11 +168,12 @@ class GravityTuning:
     max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
 
 
-# Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: with
-# noise-free readings the filter must neither turn singular nor trust the trapezoid rule beyond
-# its error (ω̈ dt³ / 12 a step: 1e-4 rad/s of rate for ω̈ = 100 rad/s³ at 100 Hz).
-_MIN_VARIANCE = 1e-8
-_MIN_RATE_VARIANCE = 1e-8
+# Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: about 1 µg
+# and 1e-5 rad/s, far below any real sensor's noise; noise-free readings must not make the
+# filter singular, nor let it trust the trapezoid rule (its error is ω̈ dt³ / 12 a step) beyond
+# every measurement.
+_MIN_VARIANCE = 1e-10
+_MIN_RATE_VARIANCE = 1e-10
 
 
 class GravityAngleFilter:
