@@ -56,8 +56,10 @@ def square(t, amplitude=2.0, period=4.0):
 
 def swing(duration, sign=1.0, amplitude=3.0, hold=1.0):
     """
-    Return beta, omega, omega_dot, a_h of a body held on the DEA: a_h = sign A for `hold` s, then
-    sign A cos(pi (t - hold)), so that phi swings between +-17 deg through 0 every second.
+    Return beta, omega, omega_dot, a_h of a body held on a DEA that swings through 0.
+
+    a_h = sign A for `hold` s, then sign A cos(pi (t - hold)): phi swings between +-17 deg
+    through 0 every second.
     """
     t = np.arange(int(round(duration * RATE))) / RATE
     phase = math.pi * np.clip(t - hold, 0.0, None)
