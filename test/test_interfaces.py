@@ -24,7 +24,7 @@ FIELDS = {
         **HEADER, 'status': 'uint8', 'status_message': 'string', 'theta': 'double',
         'theta_dot': 'double', 'theta_ddot': 'double', 'g_tilde': 'double', 'phi': 'double',
         'beta': 'double', 'theta_variance': 'double', 'theta_dot_variance': 'double',
-        'g_tilde_variance': 'double',
+        'g_tilde_variance': 'double', 'beta_variance': 'double',
     },
     EffortCommand: {**HEADER, 'mode': 'uint8', 'effort': 'double'},
     ControllerState: {

@@ -5,6 +5,7 @@ Rotated readings give the unrotated run's inclination, and a rotation left uncon
 flagged (status, counters, diagnostics) within 1 s.
 """
 
+import copy
 import math
 import time
 
@@ -32,10 +33,10 @@ from vdi_sim.sim_node import SimNode
 SENSORS = ('front', 'rear', 'gyro')
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
-# phi = acos(g / g_tilde) has an infinite slope at g_tilde = g: a rounding of g_tilde by
-# 1e-15 relative (the rotation's) is sqrt(2e-15) = 4.5e-8 rad of phi (and beta = theta + phi).
-TILT_FIELDS = ('phi', 'beta')
-TILT_TOLERANCE = 1e-7
+# beta is a filter of the specific force: the rotation's rounding (1e-15 relative) stays at
+# rounding level, the bound is that of the other fields times the filter's gain (below 1).
+TILT_FIELDS = ('phi', 'beta', 'beta_variance')
+TILT_TOLERANCE = 1e-9
 
 
 def acceptance_sets(count=20, seed=13):
@@ -112,8 +113,10 @@ def test_rotated_readings_give_the_unrotated_inclination(bench, noise):
     rng = np.random.default_rng(4)
     # Unequal axis noise in vdi_body, so that the rotated covariances have off-diagonal terms.
     covariances = [np.diag([1.1e-4, 1.3e-4, 1.2e-4])] * 2 + [np.diag([3.0e-6, 3.4e-6, 3.8e-6])]
-    bench.feed(bench.samples(3))   # the node's history: the reference starts from it
-    expected = make_estimator('closed_form', geometry=(2.0, 0.25))
+    bench.feed(bench.samples(3))
+    # The reference starts from the node's own state (beta is filtered: it remembers).
+    assert type(bench.node._estimator) is type(make_estimator('closed_form', geometry=(2, 0.25)))
+    expected = copy.deepcopy(bench.node._estimator)
     for rotations in acceptance_sets():
         # Set at run time: applies from the next message.
         assert bench.node.set_parameters([
