@@ -44,10 +44,10 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, θ̇ = ω − c (the rate of θ; equal to the bias-corrected gyro on a steady DEA),
-theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β (and beta_variance) from a
-GravityAngleFilter anchored by the closed form's specific force and propagated with the filtered
-ω; φ = β − θ. Accelerometer noise is taken as independent between axes and
-sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances and is ignored).
+theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
+closed form's (its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is
+taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
+variances and is ignored).
 """
 
 from dataclasses import dataclass
@@ -59,8 +59,6 @@ import numpy as np
 from vdi_estimator.closed_form import ClosedFormEstimator
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import geometry_lengths
-from vdi_estimator.estimate import GravityAngleFilter
-from vdi_estimator.estimate import specific_force
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
@@ -157,7 +155,6 @@ class FusedEstimator:
                                            gyro_bias, accel_bias)
         self._distance, self._baseline = geometry_lengths(geometry)
         self._tuning = FusedTuning() if tuning is None else tuning
-        self._gravity_angle = GravityAngleFilter(gravity)
         self._noise_dt = self._transition_dt = math.nan
         self.reset()
 
@@ -196,7 +193,6 @@ class FusedEstimator:
     def reset(self):
         """Forget the history, the learned gyro bias included (back to gyro_bias)."""
         self._closed.reset()
-        self._gravity_angle.reset()
         self._bias = self._closed.gyro_bias
         self._bias_variance = self._tuning.bias_sd ** 2
         self._gains = (0.0, 0.0)
@@ -228,7 +224,8 @@ class FusedEstimator:
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
         return Estimate(closed.status, closed.message, *self._step(
             float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
-            closed.theta_variance, closed.g_tilde, closed.g_tilde_variance))
+            closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
+            closed.beta_variance))
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -253,7 +250,8 @@ class FusedEstimator:
         columns = [np.broadcast_to(np.asarray(a, dtype=float), (n,)).tolist() for a in (
             t, gyro_rate if gyro_rate is not None else math.nan, gyro_variance
             if gyro_variance is not None else math.nan, *z, closed['theta'],
-            closed['theta_variance'], closed['g_tilde'], closed['g_tilde_variance'])]
+            closed['theta_variance'], closed['g_tilde'], closed['g_tilde_variance'],
+            closed['beta'], closed['beta_variance'])]
         valid = np.broadcast_to(np.asarray(gyro_valid, dtype=bool), (n,)).tolist()
         efforts = ([None] * n if applied_effort is None else
                    np.broadcast_to(np.asarray(applied_effort, dtype=float), (n,)).tolist())
@@ -279,7 +277,8 @@ class FusedEstimator:
         return 0.0 if effort is None or last is None else effort - last
 
     def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
-              var_cosine, cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance):
+              var_cosine, cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance, beta,
+              beta_variance):
         """Filter one valid sample; return the Estimate fields from theta on."""
         tun = self._tuning
         dt = t - self._t
@@ -298,33 +297,23 @@ class FusedEstimator:
                     and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
                 self._bias, self._bias_variance = out[8:10]
                 self._gains, self._gain_variances = out[10:12]
-                return self._output(t, out, gyro, cf_theta, cf_theta_variance, cf_g_tilde,
-                                    cf_g_tilde_variance)
+                return self._output(out, beta, beta_variance)
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
-        return self._output(t, self._combine(), gyro, cf_theta, cf_theta_variance, cf_g_tilde,
-                            cf_g_tilde_variance)
+        return self._output(self._combine(), beta, beta_variance)
 
-    def _output(self, t, combined, gyro, cf_theta, cf_theta_variance, cf_g_tilde,
-                cf_g_tilde_variance):
+    @staticmethod
+    def _output(combined, beta, beta_variance):
         """
-        Return the Estimate fields from theta on; β from a GravityAngleFilter, φ = β − θ.
+        Return the Estimate fields from theta on; β is the closed form's, φ = β − θ.
 
-        The filter gets what the closed form's gets (so β is the closed form's while the gyro is
-        valid): its specific force and the gyro less the configured bias, both white, unlike the
-        filtered θ, g̃, ω (ω only while the gyro is stale). The filter's learned bias is not used:
-        it is unobservable while the DEA moves, and learned wrong there.
+        The closed form's GravityAngleFilter is fed its specific force and the gyro less the
+        configured bias, both white, unlike the filtered θ, g̃, ω; the fused filter's learned
+        bias is not used: it is unobservable while the DEA moves, and learned wrong there.
         """
-        theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g, omega = combined[:8]
-        if gyro is not None:
-            omega, var_omega = gyro[0] - self._closed.gyro_bias, gyro[1]
-        else:
-            var_omega = var_rate
-        beta, var_beta = self._gravity_angle.update(
-            t, *specific_force(cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance),
-            omega, var_omega)
+        theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g = combined[:7]
         return (theta, rate, omega_dot, g_tilde, beta - theta, beta, var_theta, var_rate, var_g,
-                var_beta)
+                beta_variance)
 
     def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
         """(Re)start both models from the closed form, keeping the learned gyro bias."""
