@@ -75,7 +75,7 @@ def estimate_of(msg):
     """Return the Estimate the pure controller gets for msg."""
     return Estimate(msg.status, msg.status_message, msg.theta, msg.theta_dot, msg.theta_ddot,
                     msg.g_tilde, msg.phi, msg.beta, msg.theta_variance,
-                    msg.theta_dot_variance, msg.g_tilde_variance)
+                    msg.theta_dot_variance, msg.g_tilde_variance, msg.beta_variance)
 
 
 def swaying(k, phi=0.0):

@@ -43,20 +43,19 @@ increase. The alternatives are worse: the finite difference of θ is 100 °/s no
 √(−ζ1x/d) has no sign.
 """
 
-from dataclasses import fields
 import math
 
 import numpy as np
 
 from vdi_estimator.estimate import classify
 from vdi_estimator.estimate import Estimate
+from vdi_estimator.estimate import estimate_columns
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import GravityAngleFilter
 from vdi_estimator.estimate import out_of_plane
 from vdi_estimator.estimate import split_accel_variance
 
 CENTRIPETAL_SOURCES = ('accelerometers', 'gyro')
-_FIELDS = tuple(f.name for f in fields(Estimate))
 
 
 # The three functions below use arithmetic operators only, so they give bit-identical results on
@@ -198,13 +197,13 @@ class ClosedFormEstimator:
                                          omega, var_omega)
         else:
             c, var_c, cov = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
-        return Estimate(*self._finish(
+        return self._finish(
             float(t), omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
             gyro_ok,
             not math.isfinite(fxf + fyf + fzf + fxr + fyr + fzr),
             bool(gyro_valid) and not gyro_ok,
             not math.isfinite(vxf + vyf + vzf + vxr + vyr + vzr + (var_omega if gyro_ok else 0.0)),
-            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr)))
+            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr))
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -245,15 +244,11 @@ class ClosedFormEstimator:
         columns = (t, omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
                    gyro_ok, bad_accel, gyro_valid & ~gyro_ok, bad_variance, oop)
         rows = list(map(self._finish, *(np.broadcast_to(a, (n,)).tolist() for a in columns)))
-        values = list(zip(*rows)) if rows else [()] * len(_FIELDS)
-        out = {'status': np.array(values[0], dtype=np.uint8),
-               'message': np.array(values[1], dtype=object)}
-        out.update((name, np.array(v, dtype=float)) for name, v in zip(_FIELDS[2:], values[2:]))
-        return out
+        return estimate_columns(rows)
 
     def _finish(self, t, omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
                 gyro_ok, bad_accel, bad_gyro, bad_variance, oop):
-        """Return the Estimate fields of one sample (the per-sample part of update and batch)."""
+        """Return the Estimate of one sample (the per-sample part of update and batch)."""
         nan = math.nan
         if bad_accel:
             omega_dot = var_omega_dot = nan
@@ -277,8 +272,11 @@ class ClosedFormEstimator:
         beta, var_beta = self._gravity_angle.update(t, *measured, theta_dot, theta_dot_variance)
         status, message = classify(bad_accel, bad_gyro, bad_variance, free_fall, oop, gyro_ok,
                                    theta_dot == theta_dot)
-        return (status, message, theta, theta_dot, omega_dot, g_tilde, beta - theta, beta,
-                var_theta, theta_dot_variance, var_g, var_beta)
+        return Estimate(
+            status=status, message=message, theta=theta, theta_dot=theta_dot,
+            theta_ddot=omega_dot, g_tilde=g_tilde, phi=beta - theta, beta=beta,
+            theta_variance=var_theta, theta_dot_variance=theta_dot_variance,
+            g_tilde_variance=var_g, beta_variance=var_beta)
 
     def _body_rate(self, t, omega, var_omega, gyro_ok, omega_dot, var_omega_dot):
         """Return θ̇ and its variance: the gyro, or ω̇ integrated from it while it is stale."""

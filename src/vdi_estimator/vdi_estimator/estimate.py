@@ -13,7 +13,7 @@ Estimator output and the pieces every VDI estimator shares (pure Python and nump
   the specific force at O (spec section 3c); φ = β − θ.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
 
 import numpy as np
@@ -52,8 +52,19 @@ class Estimate:
     theta_variance: float
     theta_dot_variance: float
     g_tilde_variance: float
-    # NaN while β is unknown; the default keeps 11-field constructions (messages without it).
-    beta_variance: float = math.nan
+    beta_variance: float          # NaN while β is unknown
+
+
+ESTIMATE_FIELDS = tuple(f.name for f in fields(Estimate))
+
+
+def estimate_columns(estimates):
+    """Return a list of Estimates as a dict of arrays keyed like Estimate (a batch's result)."""
+    columns = {name: [getattr(e, name) for e in estimates] for name in ESTIMATE_FIELDS}
+    out = {'status': np.array(columns.pop('status'), dtype=np.uint8),
+           'message': np.array(columns.pop('message'), dtype=object)}
+    out.update((name, np.array(values, dtype=float)) for name, values in columns.items())
+    return out
 
 
 def geometry_lengths(geometry):

@@ -1,7 +1,7 @@
 """
 Fused VDI estimator (spec vdi-model.md section 3b): closed-form immunity, gyro quietness.
 
-State x = [θ, ω, ω̇, j, b_g, c, g̃] (+ the effort gains GW, GP, see "Known effort"): inclination
+State x = [θ, ω, ω̇, j, b_g, c, g̃] (+ the effort gains G_ω, G_θ, see "Known effort"): inclination
 to the DEA, body rate, body angular acceleration, its jerk, gyro bias, c = φ̇ the rate of the DEA,
 and g̃. θ, ω, ω̇, j are a chain of integrators driven by white snap, θ̇ = ω − c. Measurements,
 from ζ1 = f_front − f_rear and ζ2 = (f_front + f_rear)/2 (bias-corrected):
@@ -28,9 +28,9 @@ from a step of the base acceleration:
 
 Known effort. With `actuation` ('torque' or 'acceleration') and the effort held over each interval
 (`applied_effort`, u_{k-1} at sample k), a step Δu of the effort at the start of the interval is
-part of the model instead of a surprise: ω̇ steps by GW Δu (GW = 1/I_O in torque mode,
-−r_C cos β / A in acceleration mode) and, in acceleration mode, θ steps by GP Δu, since the base
-acceleration and so the DEA follow the force at once. GW and GP are states (random walks, learned
+part of the model instead of a surprise: ω̇ steps by G_ω Δu (G_ω = 1/I_O in torque mode,
+−r_C cos β / A in acceleration mode) and, in acceleration mode, θ steps by G_θ Δu, since the base
+acceleration and so the DEA follow the force at once. G_ω and G_θ are states (random walks, learned
 from the responses to the effort; no plant parameter is needed). Without the effort (None, or no
 actuation) Δu = 0 and the filter is the one described above.
 
@@ -51,22 +51,24 @@ variances and is ignored).
 """
 
 from dataclasses import dataclass
-from dataclasses import fields
+from dataclasses import replace
 import math
 
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
-from vdi_estimator.estimate import Estimate
+from vdi_estimator.estimate import ESTIMATE_FIELDS
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
 
-TH, OM, AL, JK, BG, CR, GT, GW, GP = range(9)
+# Indices of the state: θ, ω, ω̇, jerk, gyro bias b_g, DEA rate c = φ̇, g̃, the effort gains
+# G_ω (RATE_GAIN) and G_θ (DEA_GAIN).
+THETA, OMEGA, OMEGA_DOT, JERK, GYRO_BIAS, DEA_RATE, G_TILDE, RATE_GAIN, DEA_GAIN = range(9)
 ACTUATIONS = (None, 'torque', 'acceleration')
-# State size per actuation: the effort gains GW (on ω̇) and GP (on θ) only where they act.
+# State size per actuation: the effort gains RATE_GAIN (on ω̇) and DEA_GAIN (on θ) only where
+# they act.
 _SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
-_FIELDS = tuple(f.name for f in fields(Estimate))
 # Floor of every measurement variance, (m/s²)² or (rad/s)²: far below any real sensor's.
 _MIN_VARIANCE = 1e-12
 # States corrected at a jump (the others are consider states there).
@@ -75,9 +77,9 @@ _KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
 # Entries that _combine mixes: states θ, ω, ω̇, c, g̃, b_g; covariance θθ, ωω, cc, ωc, g̃g̃, bb.
-_MIX_STATES = np.array([TH, OM, AL, CR, GT, BG])
-_MIX_ROWS = np.array([TH, OM, CR, OM, GT, BG])
-_MIX_COLS = np.array([TH, OM, CR, CR, GT, BG])
+_MIX_STATES = np.array([THETA, OMEGA, OMEGA_DOT, DEA_RATE, G_TILDE, GYRO_BIAS])
+_MIX_ROWS = np.array([THETA, OMEGA, DEA_RATE, OMEGA, G_TILDE, GYRO_BIAS])
+_MIX_COLS = np.array([THETA, OMEGA, DEA_RATE, DEA_RATE, G_TILDE, GYRO_BIAS])
 
 
 @dataclass(frozen=True)
@@ -222,7 +224,7 @@ class FusedEstimator:
                           float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
-        return Estimate(closed.status, closed.message, *self._step(
+        return replace(closed, **self._step(
             float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
             closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
             closed.beta_variance))
@@ -256,15 +258,14 @@ class FusedEstimator:
         efforts = ([None] * n if applied_effort is None else
                    np.broadcast_to(np.asarray(applied_effort, dtype=float), (n,)).tolist())
         invalid = (closed['status'] == STATUS_INVALID).tolist()
-        out = {name: closed[name].copy() for name in _FIELDS}
+        out = {name: closed[name].copy() for name in ESTIMATE_FIELDS}
         for k, row in enumerate(zip(*columns)):
             effort_step = self._effort_step(efforts[k])
             if invalid[k]:
                 self._x = None
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
-            for name, value in zip(_FIELDS[2:], self._step(row[0], gyro, effort_step,
-                                                           *row[3:])):
+            for name, value in self._step(row[0], gyro, effort_step, *row[3:]).items():
                 out[name][k] = value
         return out
 
@@ -294,7 +295,7 @@ class FusedEstimator:
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
             off = out[0] - cf_theta
             if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
-                    and math.isfinite(self._p.sum()) and min(self._x[:, GT].tolist()) > 0.0):
+                    and math.isfinite(self._p.sum()) and min(self._x[:, G_TILDE].tolist()) > 0.0):
                 self._bias, self._bias_variance = out[8:10]
                 self._gains, self._gain_variances = out[10:12]
                 return self._output(out, beta, beta_variance)
@@ -305,15 +306,17 @@ class FusedEstimator:
     @staticmethod
     def _output(combined, beta, beta_variance):
         """
-        Return the Estimate fields from theta on; β is the closed form's, φ = β − θ.
+        Return the Estimate fields from theta on, by name; β is the closed form's, φ = β − θ.
 
         The closed form's GravityAngleFilter is fed its specific force and the gyro less the
         configured bias, both white, unlike the filtered θ, g̃, ω; the fused filter's learned
         bias is not used: it is unobservable while the DEA moves, and learned wrong there.
         """
         theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g = combined[:7]
-        return (theta, rate, omega_dot, g_tilde, beta - theta, beta, var_theta, var_rate, var_g,
-                beta_variance)
+        return {'theta': theta, 'theta_dot': rate, 'theta_ddot': omega_dot, 'g_tilde': g_tilde,
+                'phi': beta - theta, 'beta': beta, 'theta_variance': var_theta,
+                'theta_dot_variance': var_rate, 'g_tilde_variance': var_g,
+                'beta_variance': beta_variance}
 
     def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
         """(Re)start both models from the closed form, keeping the learned gyro bias."""
@@ -327,12 +330,12 @@ class FusedEstimator:
         p = np.diag([var_theta, var_omega, var_omega_dot, tun.jerk_sd ** 2, self._bias_variance,
                      0.0, var_g, *self._gain_variances][:n])
         if gyro is not None:
-            p[OM, BG] = p[BG, OM] = -self._bias_variance
+            p[OMEGA, GYRO_BIAS] = p[GYRO_BIAS, OMEGA] = -self._bias_variance
         # θ of the closed form contains l ω̇ from the same −ζ1z/d: correlated with ω̇ (var θ is
         # at least that term's share, also for noise-free readings).
         gain = math.cos(theta) / g_tilde * self._distance
-        p[TH, AL] = p[AL, TH] = gain * var_omega_dot
-        p[TH, TH] = max(var_theta, gain * gain * var_omega_dot)
+        p[THETA, OMEGA_DOT] = p[OMEGA_DOT, THETA] = gain * var_omega_dot
+        p[THETA, THETA] = max(var_theta, gain * gain * var_omega_dot)
         self._x = np.array([x, x])
         self._p = np.array([p, p])
         rates = tun.to_moving_rate + tun.to_steady_rate
@@ -349,14 +352,15 @@ class FusedEstimator:
             self._build_transition(dt)
         f = self._f
         if effort_step != 0.0:
-            # The effort steps at the start of the interval: ω̇ by GW times the step, integrated
-            # into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it by GP.
+            # The effort steps at the start of the interval: ω̇ by RATE_GAIN times the step,
+            # integrated into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it
+            # by DEA_GAIN.
             f = f.copy()
-            f[:, TH, GW] = 0.5 * dt * dt * effort_step
-            f[:, OM, GW] = dt * effort_step
-            f[:, AL, GW] = effort_step
-            if n > GP:
-                f[:, TH, GP] = effort_step
+            f[:, THETA, RATE_GAIN] = 0.5 * dt * dt * effort_step
+            f[:, OMEGA, RATE_GAIN] = dt * effort_step
+            f[:, OMEGA_DOT, RATE_GAIN] = effort_step
+            if n > DEA_GAIN:
+                f[:, THETA, DEA_GAIN] = effort_step
         return f, self._noise
 
     def _build_transition(self, dt):
@@ -366,24 +370,25 @@ class FusedEstimator:
         self._transition_dt = dt
         f = np.zeros((2, n, n))
         f[:, range(n), range(n)] = 1.0
-        f[:, TH, OM] = f[:, OM, AL] = f[:, AL, JK] = dt
-        f[:, TH, AL] = f[:, OM, JK] = 0.5 * dt * dt
-        f[:, TH, JK] = dt ** 3 / 6.0
-        f[:, TH, CR] = -dt
+        f[:, THETA, OMEGA] = f[:, OMEGA, OMEGA_DOT] = f[:, OMEGA_DOT, JERK] = dt
+        f[:, THETA, OMEGA_DOT] = f[:, OMEGA, JERK] = 0.5 * dt * dt
+        f[:, THETA, JERK] = dt ** 3 / 6.0
+        f[:, THETA, DEA_RATE] = -dt
         decay = math.exp(-dt / tun.dea_rate_time)
-        f[0, CR, CR] = 0.0
-        f[1, CR, CR] = decay
+        f[0, DEA_RATE, DEA_RATE] = 0.0
+        f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
             q = np.zeros((2, n, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
-            q[:, BG, BG] = tun.bias_walk * dt
-            q[:, GT, GT] = tun.g_tilde_walk * dt
+            q[:, GYRO_BIAS, GYRO_BIAS] = tun.bias_walk * dt
+            q[:, G_TILDE, G_TILDE] = tun.g_tilde_walk * dt
             q_c = tun.dea_rate_sd ** 2 * (1.0 - decay * decay)
-            q[1, CR, CR] = q_c
-            q[1, TH, TH] += q_c * dt * dt / 3.0
-            q[1, TH, CR] = q[1, CR, TH] = -0.5 * q_c * dt
-            for state, walk in ((GW, tun.effort_gain_walk), (GP, tun.dea_gain_walk))[:n - GT - 1]:
+            q[1, DEA_RATE, DEA_RATE] = q_c
+            q[1, THETA, THETA] += q_c * dt * dt / 3.0
+            q[1, THETA, DEA_RATE] = q[1, DEA_RATE, THETA] = -0.5 * q_c * dt
+            gains = ((RATE_GAIN, tun.effort_gain_walk), (DEA_GAIN, tun.dea_gain_walk))
+            for state, walk in gains[:n - G_TILDE - 1]:
                 q[:, state, state] = walk * dt
             self._noise, self._noise_dt = q, dt
 
@@ -415,7 +420,8 @@ class FusedEstimator:
             # The gains are not constants of the plant (in acceleration mode they change with β
             # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
             # proportion to its size.
-            for state, target in ((GW, AL), (GP, TH))[:self._size - GW]:
+            pairs = ((RATE_GAIN, OMEGA_DOT), (DEA_GAIN, THETA))
+            for state, target in pairs[:self._size - RATE_GAIN]:
                 spread = tun.effort_gain_spread * effort_step * x[:, state]
                 p[:, target, target] += spread * spread
         x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
@@ -427,24 +433,24 @@ class FusedEstimator:
             self._jump_until = self._t + tun.jump_hold
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if jump:
-            nu2 = (omega_dot - x[:, AL]) ** 2 / (p[:, AL, AL] + var_omega_dot)
+            nu2 = (omega_dot - x[:, OMEGA_DOT]) ** 2 / (p[:, OMEGA_DOT, OMEGA_DOT] + var_omega_dot)
             self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
             if self._released:
                 # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
                 # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
                 # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
-                p[:, AL, AL] += tun.jump_release * var_omega_dot
-                p[:, JK, JK] += tun.jump_release * var_omega_dot / (dt * dt)
+                p[:, OMEGA_DOT, OMEGA_DOT] += tun.jump_release * var_omega_dot
+                p[:, JERK, JERK] += tun.jump_release * var_omega_dot / (dt * dt)
                 x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
             x, p = x_rates, p_rates
-            s_term = sine + self._distance * x[:, AL]
-            c_term = cosine + self._distance * x[:, OM] ** 2
-            x[:, TH] = np.arctan2(s_term, c_term)
-            x[:, GT] = np.hypot(s_term, c_term)
-            p[:, (TH, GT), :] = 0.0
-            p[:, :, (TH, GT)] = 0.0
-            p[:, TH, TH] = tun.jump_theta_sd ** 2
-            p[:, GT, GT] = tun.jump_g_tilde_sd ** 2
+            s_term = sine + self._distance * x[:, OMEGA_DOT]
+            c_term = cosine + self._distance * x[:, OMEGA] ** 2
+            x[:, THETA] = np.arctan2(s_term, c_term)
+            x[:, G_TILDE] = np.hypot(s_term, c_term)
+            p[:, (THETA, G_TILDE), :] = 0.0
+            p[:, :, (THETA, G_TILDE)] = 0.0
+            p[:, THETA, THETA] = tun.jump_theta_sd ** 2
+            p[:, G_TILDE, G_TILDE] = tun.jump_g_tilde_sd ** 2
             ph, s, nu = self._sine_row(x, p, sine, var_sine)
         else:
             x, p = x_rates, p_rates
@@ -478,7 +484,7 @@ class FusedEstimator:
             out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
         theta, var_theta, rate, var_rate, g_tilde, var_g, bias, var_bias = out
         gains, variances = list(self._gains), list(self._gain_variances)
-        for i, state in enumerate(range(GW, self._size)):
+        for i, state in enumerate(range(RATE_GAIN, self._size)):
             gains[i] = mu[0] * self._x[0, state] + mu[1] * self._x[1, state]
             variances[i] = mu[0] * self._p[0, state, state] + mu[1] * self._p[1, state, state]
         return (theta, rate, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_rate, var_g,
@@ -491,13 +497,13 @@ class FusedEstimator:
         misfit = (0.0, 0.0)
         if gyro is not None:
             rate, variance = gyro
-            ph = p[:, :, OM] + p[:, :, BG]
-            (a0, b0), (a1, b1) = ph[:, (OM, BG)].tolist()
-            (w0, c0), (w1, c1) = x[:, (OM, BG)].tolist()
+            ph = p[:, :, OMEGA] + p[:, :, GYRO_BIAS]
+            (a0, b0), (a1, b1) = ph[:, (OMEGA, GYRO_BIAS)].tolist()
+            (w0, c0), (w1, c1) = x[:, (OMEGA, GYRO_BIAS)].tolist()
             misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
                               (rate - w0 - c0, rate - w1 - c1), False)
-        ph = p[:, :, AL].copy()
-        (s0, s1), (a0, a1) = ph[:, AL].tolist(), x[:, AL].tolist()
+        ph = p[:, :, OMEGA_DOT].copy()
+        (s0, s1), (a0, a1) = ph[:, OMEGA_DOT].tolist(), x[:, OMEGA_DOT].tolist()
         misfit = _add(misfit, _correct(x, p, ph, (s0 + var_omega_dot, s1 + var_omega_dot),
                                        (omega_dot - a0, omega_dot - a1), False))
         return x, p, misfit
@@ -557,7 +563,7 @@ def _correct(x, p, ph, s, nu, jump):
         p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
     else:
         x += k * scale[:, 1:]
-        k_bias = float(k[1, BG])
-        x[1, BG] -= k_bias * n1
-        p[1, BG, BG] += s1 * k_bias * k_bias
+        k_bias = float(k[1, GYRO_BIAS])
+        x[1, GYRO_BIAS] -= k_bias * n1
+        p[1, GYRO_BIAS, GYRO_BIAS] += s1 * k_bias * k_bias
     return n0 * n0 / s0 + math.log(s0), n1 * n1 / s1 + math.log(s1)
