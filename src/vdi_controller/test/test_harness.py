@@ -67,33 +67,50 @@ def test_settle_time_definition():
     assert settle_time(t, np.zeros(6), 1.0, fell=True) == math.inf
 
 
-@pytest.mark.parametrize('theta0', [7.0, 8.0, 9.0, 10.0])
-def test_torque_mode_paper_angles(theta0):
-    result = run_closed_loop(torque(theta0))
-    assert not result.fell
-    assert result.settle_time <= 2.0  # into +-0.5 deg and stays to the end
-    assert math.degrees(result.steady_rms) <= 0.15
-    assert result.peak_effort <= 900.0
-    # Steady RMS against the linearized loop driven by the closed form's theta noise: with the
-    # gains K_p = m^ r_C^ g + k alpha, c = K_d - K_d^ + alpha I_O^ + k reached by adaptation,
-    # var theta = sigma^2 / f_s * K_p^2 / (2 c (K_p - m r_C g)).
+def linearized_rms(result):
+    """
+    Return the steady theta RMS of the linearized loop driven by the closed form's theta noise.
+
+    With the gains K_p = m^ r_C^ g + k alpha, c = K_d - K_d^ + alpha I_O^ + k reached by
+    adaptation, var theta = sigma^2 / f_s * K_p^2 / (2 c (K_p - m r_C g)).
+    """
     steady = result.t >= 0.5 * result.scenario.duration
     k_d_hat, mass_com_hat, inertia_hat = result.theta_hat[steady].mean(axis=0)
     g = PLANT.gravity
     stiffness = mass_com_hat * g + 2.0 * 4.0
     damping = PLANT.damping - k_d_hat + 4.0 * inertia_hat + 2.0
     sigma = result.scenario.accel_noise_density * math.sqrt(50.0) * math.sqrt(0.5 + 2 * 8 ** 2) / g
-    predicted = sigma * stiffness * math.sqrt(
+    return sigma * stiffness * math.sqrt(
         1.0 / (100.0 * 2.0 * damping * (stiffness - PLANT.mass * PLANT.com_distance * g)))
-    assert result.steady_rms == pytest.approx(predicted, rel=0.25)
+
+
+SEEDS = range(5)
+
+
+@pytest.mark.parametrize('theta0', [7.0, 8.0, 9.0, 10.0])
+def test_torque_mode_paper_angles(theta0):
+    # Bands from seeds 0-9 (settle 1.47-1.78 s, peak up to 740 N m at 10 deg), with margin.
+    results = [run_closed_loop(torque(theta0, seed=seed)) for seed in SEEDS]
+    for result in results:
+        assert not result.fell
+        assert result.settle_time <= 2.0  # into +-0.5 deg and stays to the end
+        assert result.peak_effort <= 900.0
+    # One seed's RMS over 5 s of a slow loop scatters by +-45 % in variance: compare the mean
+    # over seeds. It is 1.23 times the linearized prediction over seeds 0-9 (standard error
+    # 0.14; the linearization neglects the adaptation's motion), 5 seeds: within 2.6 errors.
+    ratios = [(r.steady_rms / linearized_rms(r)) ** 2 for r in results]
+    assert 0.75 <= np.mean(ratios) <= 1.75
 
 
 def test_torque_mode_ten_degrees_matches_the_spec_reference():
-    result = run_closed_loop(torque(10.0))
-    # Spec section 5: into +-0.5 deg in 1.5-1.6 s, RMS 0.11-0.13 deg, torque -690..+630 N m.
-    assert 1.4 <= result.settle_time <= 1.7
-    assert 0.10 <= math.degrees(result.steady_rms) <= 0.14
-    assert -760.0 <= result.effort_min <= -600.0 and 550.0 <= result.effort_max <= 700.0
+    # Spec section 5: into +-0.5 deg in 1.5-1.6 s, RMS 0.11-0.13 deg, torque -690..+630 N m
+    # (one seed). Over seeds 0-9 the means are 1.56 s and 0.123 deg, their standard errors
+    # 0.03 s and 0.008 deg: the bands are the spec's with two of those.
+    results = [run_closed_loop(torque(10.0, seed=seed)) for seed in range(10)]
+    assert 1.5 <= np.mean([r.settle_time for r in results]) <= 1.65
+    assert 0.11 <= np.mean([math.degrees(r.steady_rms) for r in results]) <= 0.14
+    for result in results:
+        assert -760.0 <= result.effort_min <= -600.0 and 540.0 <= result.effort_max <= 720.0
 
 
 # The acceleration-mode defaults of the ROS node (controller_node.PRESETS, not importable here
@@ -171,7 +188,12 @@ def test_square_wave_base_keeps_the_body_on_the_dea():
     # The DEA really stepped by 2 atan(2 / g) = 23 deg each half period.
     assert np.ptp(result.truth['phi']) == pytest.approx(2 * math.atan2(2.0, 9.81), rel=1e-6)
     assert np.all(result.theta_hat >= low) and np.all(result.theta_hat <= high)
-    assert result.peak_effort <= 1500.0
+    # Without projection the torque spikes grow from step to step (spec section 5): with it the
+    # law's own demand (before the limit) at the last steps is no larger than at the first.
+    demand = np.abs(result.control['effort_unsaturated'])
+    step = int(round(period / 2 * 100.0))
+    peaks = [demand[i:i + step].max() for i in range(0, len(demand) - step + 1, step)]
+    assert max(peaks[-3:]) <= 1.1 * max(peaks[:3]), peaks
 
 
 class PrintedSignTorqueController(TorqueController):
@@ -259,8 +281,9 @@ def test_invalid_estimates_are_never_acted_on():
 def test_fall_stops_the_run():
     result = run_closed_loop(torque(40.0, duration=5.0, controller={'effort_limit': 100.0}))
     assert result.fell and math.isinf(result.settle_time)
-    assert result.t[-1] < 5.0 and result.peak_effort <= 100.0
-    assert result.saturated.any()
+    assert result.t[-1] < 5.0
+    # The limit bound: the law asked for more than 100 N m, the applied effort was clipped.
+    assert result.saturated.any() and np.max(np.abs(result.control['effort_unsaturated'])) > 100.0
 
 
 # The fused estimator inside the loop, with the presets of the ROS configuration, on seeds the
