@@ -15,6 +15,8 @@
   <exec_depend>vdi_common</exec_depend>
   <exec_depend>vdi_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- backend: mujoco only (PyPI mujoco, requirements/runtime.txt); found by ament_index. -->
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

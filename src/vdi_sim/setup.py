@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/models', ['models/vdi_pendulum.xml']),
     ],
     install_requires=['setuptools'],
     tests_require=['pytest'],

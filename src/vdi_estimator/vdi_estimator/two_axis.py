@@ -19,8 +19,15 @@ steady DEA (u̇ = u × ω), the two-axis form of the planar θ̇ = ω:
 In planar motion (ω = (0, ω, 0), no y readings) this is section 3 with the gyro centripetal term.
 
 Without a usable LEFT reading, ω̇_x is the least-squares slope of the gyro's ω_x over the last
-`rate_window` samples (noisier and lagged by (rate_window − 1)/2 samples): f_O,y = f_P,y + l ω̇_x
-− l ω_y ω_z, status DEGRADED. With fewer than two gyro samples there is no slope: INVALID.
+`rate_window` samples: f_O,y = f_P,y + l ω̇_x − l ω_y ω_z, status DEGRADED. With fewer than two
+gyro samples there is no slope: INVALID. The default window is 2, the backward difference, and
+not a smoother one: a balancing torque is held between samples, so the last interval's mean ω̇_x
+is the one under the torque now acting, while a longer window mixes in earlier torques. That lag
+is fed back: a roll error δr makes the controller's gravity term change the torque by about
+m r_C g̃ δr, hence ω̇_x by m r_C g̃ δr / I_O, and a lagged ω̇_x returns (l / g̃) times that change
+as a new roll error: loop gain l m r_C / I_O = 1.36 for the default plant, > 1. (Closed loop from
+roll 6°, pitch 8°, datasheet noise, 100 Hz: window 2 balances, window 3 and 5 do not.) The price
+is noise: σ(ω̇_x) = √2 σ_g / dt, about 3° RMS of roll at 100 Hz against 0.64° with LEFT.
 
 Covariance: first order, independent white noise on every accelerometer and gyro axis; the
 Jacobian of (roll, pitch) in f_O times the Jacobian of f_O in the readings (with the slope's
@@ -50,7 +57,7 @@ MSG_NO_LEFT = 'no LEFT accelerometer: roll acceleration from the gyro derivative
 MSG_NO_ROLL_ACCELERATION = ('no LEFT accelerometer and fewer than two gyro samples: roll '
                             'acceleration unknown')
 DEFAULT_LEFT_OFFSET = 0.25
-DEFAULT_RATE_WINDOW = 5
+DEFAULT_RATE_WINDOW = 2
 
 _NAN3 = (math.nan,) * 3
 _NAN4 = (math.nan,) * 4

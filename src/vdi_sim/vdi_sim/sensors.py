@@ -58,6 +58,21 @@ def specific_forces(geometry, gravity, beta, omega, omega_dot, a_h, a_z):
     return front, rear
 
 
+def white_noise_sigma(noise_density, rate_hz):
+    """Return the per-sample sigma rho sqrt(f_s / 2) of white noise of density rho at f_s."""
+    return noise_density * math.sqrt(0.5 * rate_hz)
+
+
+def _check_noise_parameters(gravity, rate_hz, accel_noise_density, gyro_noise_density):
+    for name, value in (('gravity', gravity), ('rate_hz', rate_hz)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+    for name, value in (('accel_noise_density', accel_noise_density),
+                        ('gyro_noise_density', gyro_noise_density)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+
+
 @dataclass(frozen=True)
 class Readings:
     """One sample of the sensor set; variances are per axis (sigma^2)."""
@@ -84,20 +99,14 @@ class SensorSimulator:
                  gyro_noise_density=DEFAULT_GYRO_NOISE_DENSITY, gyro_bias=0.0, seed=0):
         """Validate the parameters and seed the generator; raise ValueError naming a bad one."""
         self.geometry = Geometry() if geometry is None else geometry
-        for name, value in (('gravity', gravity), ('rate_hz', rate_hz)):
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be finite and > 0, got {value!r}')
-        for name, value in (('accel_noise_density', accel_noise_density),
-                            ('gyro_noise_density', gyro_noise_density)):
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+        _check_noise_parameters(gravity, rate_hz, accel_noise_density, gyro_noise_density)
         if not math.isfinite(gyro_bias):
             raise ValueError(f'gyro_bias must be finite, got {gyro_bias!r}')
         self.gravity = float(gravity)
         self.rate_hz = float(rate_hz)
         self.gyro_bias = float(gyro_bias)
-        self.accel_sigma = accel_noise_density * math.sqrt(0.5 * rate_hz)
-        self.gyro_sigma = gyro_noise_density * math.sqrt(0.5 * rate_hz)
+        self.accel_sigma = white_noise_sigma(accel_noise_density, rate_hz)
+        self.gyro_sigma = white_noise_sigma(gyro_noise_density, rate_hz)
         self._rng = np.random.default_rng(seed)
         self._sigmas = np.repeat((self.accel_sigma, self.gyro_sigma), (6, 3))
 
@@ -110,3 +119,48 @@ class SensorSimulator:
         gyro = np.array((0.0, truth.omega + self.gyro_bias, 0.0))
         return Readings(front=front + noise[0:3], rear=rear + noise[3:6], gyro=gyro + noise[6:9],
                         accel_variance=self.accel_sigma ** 2, gyro_variance=self.gyro_sigma ** 2)
+
+
+@dataclass(frozen=True)
+class TwoAxisReadings:
+    """One sample of the two-axis sensor set (vdi-model.md section 9); variances per axis."""
+
+    front: np.ndarray  # (3,) m/s^2
+    rear: np.ndarray  # (3,) m/s^2
+    left: np.ndarray  # (3,) m/s^2
+    gyro: np.ndarray  # (3,) rad/s
+    accel_variance: float  # (m/s^2)^2
+    gyro_variance: float  # (rad/s)^2
+
+
+class TwoAxisSensorNoise:
+    """
+    The datasheet noise of SensorSimulator added to clean two-axis readings (e.g. MuJoCo's).
+
+    White Gaussian, sigma = rho sqrt(rate_hz / 2) on each of the nine accelerometer axes and the
+    three gyro axes, gyro_bias ([x, y, z] rad/s) added to the gyro. One draw of 12 normals per
+    sample (front xyz, rear xyz, left xyz, gyro xyz) from np.random.default_rng(seed).
+    """
+
+    def __init__(self, rate_hz=100.0, accel_noise_density=DEFAULT_ACCEL_NOISE_DENSITY,
+                 gyro_noise_density=DEFAULT_GYRO_NOISE_DENSITY, gyro_bias=(0.0, 0.0, 0.0),
+                 seed=0):
+        """Validate the parameters and seed the generator; raise ValueError naming a bad one."""
+        _check_noise_parameters(1.0, rate_hz, accel_noise_density, gyro_noise_density)
+        self.gyro_bias = np.array(gyro_bias, dtype=float).reshape(-1)
+        if self.gyro_bias.shape != (3,) or not np.all(np.isfinite(self.gyro_bias)):
+            raise ValueError(f'gyro_bias must be three finite values, got {gyro_bias!r}')
+        self.accel_sigma = white_noise_sigma(accel_noise_density, rate_hz)
+        self.gyro_sigma = white_noise_sigma(gyro_noise_density, rate_hz)
+        self._rng = np.random.default_rng(seed)
+        self._sigmas = np.repeat((self.accel_sigma, self.gyro_sigma), (9, 3))
+
+    def sample(self, front, rear, left, gyro) -> TwoAxisReadings:
+        """Return the noisy readings of clean body-frame [x, y, z] readings."""
+        noise = self._sigmas * self._rng.standard_normal(12)
+        return TwoAxisReadings(
+            front=np.asarray(front, dtype=float) + noise[0:3],
+            rear=np.asarray(rear, dtype=float) + noise[3:6],
+            left=np.asarray(left, dtype=float) + noise[6:9],
+            gyro=np.asarray(gyro, dtype=float) + self.gyro_bias + noise[9:12],
+            accel_variance=self.accel_sigma ** 2, gyro_variance=self.gyro_sigma ** 2)

@@ -1,0 +1,90 @@
+"""
+Two-axis balance: the adaptive torque law of vdi-model.md section 5 on roll and on pitch.
+
+For a body on a universal joint (pitch hinge outer, roll hinge inner) with the torque
+τ = (T_x, T_y) about x_b, y_b and a steady DEA u = (−sin p, sin r cos p, cos r cos p) in vdi_body,
+the effective gravity −m g̃ u at the centre of mass gives the body torque
+m r_C g̃ (sin r cos p, sin p, 0). Lagrange's equations in (r, p), with ω_b = (ṙ, cos r ṗ,
+−sin r ṗ) and I_O about x_b, y_b, I_z about z_b, are
+
+    I_O r̈ + (I_O − I_z) sin r cos r ṗ²         = m r_C g̃ cos p sin r − K_d ṙ + T_x
+    (I_O cos² r + I_z sin² r) p̈ + (velocity terms) = cos r (m r_C g̃ sin p + T_y) − K_d ṗ
+
+so near upright each axis is the planar plant I_O θ̈ = m r_C g̃ sin θ − K_d θ̇ + T: roll with the
+gravity g̃ cos p, pitch with g̃ (after dividing by cos r). Each axis runs its own
+TorqueController on (angle, rate, that gravity); the terms left out are products of rates and
+second order in the angles, which the adaptation and the k r term absorb. A fall of either axis
+stops both: the other axis then reports FALLEN with zero effort too, for as long as the fallen
+one stays latched (until reset).
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+from vdi_controller.adaptive import STATUS_FALLEN
+from vdi_controller.adaptive import TorqueController
+
+MSG_OTHER_AXIS_FALLEN = 'the other axis is beyond max_inclination'
+
+
+@dataclass(frozen=True)
+class AxisInput:
+    """What a TorqueController reads of an estimate: one axis of a TwoAxisEstimate."""
+
+    status: int
+    theta: float
+    theta_dot: float
+    g_tilde: float
+
+
+@dataclass(frozen=True)
+class TwoAxisControl:
+    """The answer to one sample: each axis's ControlOutput; effort = (roll, pitch) in N m."""
+
+    roll: object
+    pitch: object
+
+    @property
+    def effort(self):
+        """Return the (roll, pitch) torques about x_b, y_b to hold, N m."""
+        return self.roll.effort, self.pitch.effort
+
+    @property
+    def fallen(self):
+        """Return True when either axis has latched FALLEN."""
+        return self.roll.fallen or self.pitch.fallen
+
+
+class TwoAxisTorqueController:
+    """The adaptive torque law per axis; keyword arguments as TorqueController, both axes."""
+
+    def __init__(self, **torque_arguments):
+        """Make one TorqueController per axis with the same arguments (e.g. PRESETS['torque'])."""
+        self._roll = TorqueController(**torque_arguments)
+        self._pitch = TorqueController(**torque_arguments)
+
+    @property
+    def axes(self):
+        """Return the (roll, pitch) TorqueControllers."""
+        return self._roll, self._pitch
+
+    def reset(self):
+        """Reset both axes: theta_hat_initial, FALLEN cleared."""
+        self._roll.reset()
+        self._pitch.reset()
+
+    def update(self, t, estimate):
+        """Answer a TwoAxisEstimate (or None) of sample time t with a TwoAxisControl."""
+        if estimate is None:
+            roll = pitch = None
+        else:
+            roll = AxisInput(estimate.status, estimate.roll, estimate.roll_rate,
+                             estimate.g_tilde * math.cos(estimate.pitch))
+            pitch = AxisInput(estimate.status, estimate.pitch, estimate.pitch_rate,
+                              estimate.g_tilde)
+        outputs = [self._roll.update(t, roll), self._pitch.update(t, pitch)]
+        if any(out.fallen for out in outputs):
+            outputs = [out if out.fallen else replace(
+                out, effort=0.0, effort_unsaturated=0.0, saturated=False, status=STATUS_FALLEN,
+                message=MSG_OTHER_AXIS_FALLEN) for out in outputs]
+        return TwoAxisControl(*outputs)
