@@ -12,8 +12,9 @@ from vdi_common import actuation
 from vdi_controller import adaptive
 from vdi_controller.controller_node import CONTROL_FIELDS
 from vdi_estimator import estimate
-from vdi_estimator.inclination import INCLINATION_FIELDS
+from vdi_estimator.inclination import INCLINATION_FIELDS, TWO_AXIS_INCLINATION_FIELDS
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, PendulumState
+from vdi_msgs.msg import TwoAxisEffort, TwoAxisInclination
 from vdi_msgs.srv import ResetSim
 from vdi_sim.sim_node import TRUTH_FIELDS
 
@@ -38,6 +39,12 @@ FIELDS = {
         'base_velocity': 'double', 'base_acceleration': 'double',
         'base_vertical_acceleration': 'double', 'effort': 'double', 'fallen': 'boolean',
     },
+    TwoAxisInclination: {
+        **HEADER, 'status': 'uint8', 'status_message': 'string', 'dea': 'geometry_msgs/Vector3',
+        'roll': 'double', 'pitch': 'double', 'roll_rate': 'double', 'pitch_rate': 'double',
+        'g_tilde': 'double', 'covariance': 'double[4]',
+    },
+    TwoAxisEffort: {**HEADER, 'roll': 'double', 'pitch': 'double'},
     ResetSim.Request: {'beta': 'double', 'omega': 'double'},
     ResetSim.Response: {'success': 'boolean', 'message': 'string'},
 }
@@ -48,6 +55,8 @@ CONSTANTS = {
         'STATUS_ACTIVE': 0, 'STATUS_HOLD': 1, 'STATUS_STALE_INPUT': 2, 'STATUS_FALLEN': 3,
     },
     PendulumState: {},
+    TwoAxisInclination: {'STATUS_OK': 0, 'STATUS_DEGRADED': 1, 'STATUS_INVALID': 2},
+    TwoAxisEffort: {},
 }
 
 
@@ -71,6 +80,7 @@ def test_constants(message_type):
 # (message type, the module that defines its codes for the pure code, the names there)
 PURE_CODES = [
     (Inclination, estimate, ('STATUS_OK', 'STATUS_DEGRADED', 'STATUS_INVALID')),
+    (TwoAxisInclination, estimate, ('STATUS_OK', 'STATUS_DEGRADED', 'STATUS_INVALID')),
     (ControllerState, adaptive, ('STATUS_ACTIVE', 'STATUS_HOLD', 'STATUS_STALE_INPUT',
                                  'STATUS_FALLEN')),
     (EffortCommand, actuation, ('MODE_TORQUE', 'MODE_ACCELERATION')),
@@ -95,6 +105,7 @@ def test_actuation_names_map_to_the_effort_modes():
 # Each conversion covers every message field but those its node fills itself.
 CONVERSIONS = [
     (INCLINATION_FIELDS, Inclination, {'header'}),
+    (TWO_AXIS_INCLINATION_FIELDS, TwoAxisInclination, {'header', 'dea'}),
     (CONTROL_FIELDS, ControllerState, {'header', 'mode'}),
     (TRUTH_FIELDS, PendulumState, {'header', 'mode'}),
 ]
