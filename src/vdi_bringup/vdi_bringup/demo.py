@@ -1,7 +1,7 @@
 """
 The closed-loop demo: the paper's experiments through ROS, next to the pure harness.
 
-usage: demo [torque|acceleration] [--angles DEG ...] [--duration S] [-o DIR]
+usage: demo [torque|acceleration|upright] [--angles DEG ...] [--duration S] [-o DIR]
 
 For each initial angle it starts the mode's system file (config/torque_demo.yaml or
 config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simulated time, as
@@ -41,14 +41,18 @@ from vdi_bringup.system import load_system
 from vdi_common.spin import spin_until
 from vdi_controller.harness import run_closed_loop
 
-MODES = {
-    # mode: (system file, initial angles in deg, the paper's figures, what the angle is)
-    'torque': ('torque_demo.yaml', (7.0, 8.0, 9.0, 10.0),
+DEMOS = {
+    # demo: (system file, its parameter changes, initial angles in deg, the paper's figures,
+    # what the angle is)
+    'torque': ('torque_demo.yaml', {}, (7.0, 8.0, 9.0, 10.0),
                'Figs 4-5: into +-0.5 deg "in relatively quick time", torque about -600..+800 N m',
                'theta0'),
-    'acceleration': ('acceleration_demo.yaml', (15.0, 20.0, 25.0, 30.0),
+    'acceleration': ('acceleration_demo.yaml', {}, (15.0, 20.0, 25.0, 30.0),
                      'Figs 6-8: beta 26-44 deg, F_C 0..1800 N, a_h about -5 -> 30 -> positive',
                      'beta0'),
+    # The postural throttle bringing the body upright (beta -> 0, the base stops accelerating).
+    'upright': ('acceleration_demo.yaml', {'vdi_controller': {'acceleration_target': 'upright'}},
+                (10.0, 20.0, 30.0), 'no figure (the paper shows the DEA target only)', 'beta0'),
 }
 # The sensor topics too, so that a run can be replayed (`play`) into a live estimator or run
 # through the estimator offline (`reprocess`).
@@ -193,7 +197,7 @@ def parse_arguments(argv):
         prog='demo', description="Run the paper's closed-loop experiments through ROS "
         '(lockstep, faster than real time), record a bag per run, write figures and a table '
         'next to the pure harness and the paper.')
-    parser.add_argument('mode', nargs='?', default='torque', choices=tuple(MODES))
+    parser.add_argument('mode', nargs='?', default='torque', choices=tuple(DEMOS))
     parser.add_argument('--angles', type=float, nargs='+', metavar='DEG',
                         help="initial angles in degrees (default: the paper's)")
     parser.add_argument('--duration', type=float, default=10.0, metavar='S',
@@ -205,11 +209,11 @@ def parse_arguments(argv):
 
 def main(argv=None):
     options = parse_arguments(sys.argv[1:] if argv is None else argv)
-    system_file, default_angles, paper, angle_name = MODES[options.mode]
+    system_file, changes, default_angles, paper, angle_name = DEMOS[options.mode]
     angles = options.angles or default_angles
     output = options.output or Path('out') / options.mode
     output.mkdir(parents=True, exist_ok=True)
-    base_system = load_system(config_dir() / system_file)
+    base_system = load_system(config_dir() / system_file).with_parameters(changes)
     regulated = None
     rows, runs, started = [], [], time.monotonic()
     for angle in angles:
