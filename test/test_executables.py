@@ -22,6 +22,7 @@ TOOLS = [
     ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'play'),
     ('vdi_bringup', 'echo'), ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'),
     ('vdi_controller', 'sweep'), ('vdi_analysis', 'reprocess'),
+    ('vdi_analysis', 'calibrate_mounting'),
 ]
 
 

@@ -19,6 +19,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'calibrate_mounting = vdi_analysis.calibrate_mounting:main',
             'reprocess = vdi_analysis.reprocess:main',
         ],
     },
