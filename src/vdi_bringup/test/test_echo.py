@@ -50,7 +50,7 @@ def test_csv_has_a_header_and_one_line_per_message(talker_env):
     header, line = out.splitlines()
     assert header == ('header.stamp.sec,header.stamp.nanosec,header.frame_id,status,'
                       'status_message,theta,theta_dot,theta_ddot,g_tilde,phi,beta,'
-                      'theta_variance,theta_dot_variance,g_tilde_variance')
+                      'theta_variance,theta_dot_variance,g_tilde_variance,beta_variance')
     cells = line.split(',')
     assert cells[1:5] == ['500', 'vdi_body', '1', 'gyro stale']
     assert float(cells[5]) == int(cells[0]) / 1000.0     # theta = index / 1000, stamp index s

@@ -27,6 +27,7 @@ beta: .nan
 theta_variance: 1.0e-06
 theta_dot_variance: 2.0e-06
 g_tilde_variance: 3.0e-06
+beta_variance: 0.0
 """
 
 
@@ -117,7 +118,7 @@ def test_flatten_gives_csv_columns_in_field_order():
     assert [path for path, _ in columns] == [
         'header.stamp.sec', 'header.stamp.nanosec', 'header.frame_id', 'status',
         'status_message', 'theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta',
-        'theta_variance', 'theta_dot_variance', 'g_tilde_variance']
+        'theta_variance', 'theta_dot_variance', 'g_tilde_variance', 'beta_variance']
     assert columns[0] == ('header.stamp.sec', 3)
     imu = [path for path, _ in flatten(Imu())]
     assert imu[3:7] == ['orientation.x', 'orientation.y', 'orientation.z', 'orientation.w']
