@@ -54,6 +54,15 @@ class SensorFeed:
                 'imu/rear': imu('vdi_rear', stamp_ns, accel=at_rest),
                 'gyro': imu('vdi_gyro', stamp_ns, rate=0.0)}
 
+    def send_until(self, probe, predicate, timeout):
+        """Send good sets in 0.1 s bursts until predicate() holds; return whether it did."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.send(0.1)
+            if probe.wait_until(predicate, timeout=0.0):
+                return True
+        return probe.wait_until(predicate, timeout=0.5)
+
     def send(self, seconds, change=None, skip=()):
         """Send sets for a while; change(messages) may spoil each set; skip silences topics."""
         for _ in range(int(seconds * RATE_HZ)):
@@ -75,9 +84,10 @@ def estimator(processes, probe):
     assert probe.wait_until(lambda: all(p.get_subscription_count() > 0
                                         for p in feed.publishers.values()), timeout=20.0), \
         nodes['estimator'].output
-    feed.send(1.0)
-    assert probe.wait_until(lambda: inclination and inclination[-1][1].status ==
-                            Inclination.STATUS_OK, timeout=20.0), nodes['estimator'].output
+    # Until the node answers: a match seen from the publisher's side may not yet be one on the
+    # subscriber's.
+    assert feed.send_until(probe, lambda: inclination and inclination[-1][1].status ==
+                           Inclination.STATUS_OK, timeout=20.0), nodes['estimator'].output
     return nodes['estimator'], feed, inclination
 
 
@@ -116,9 +126,10 @@ def test_estimator_reports_bad_readings_and_recovers(probe, estimator, change, s
 
 def recovers(probe, node, feed, inclination):
     since = len(inclination)
-    feed.send(0.5)
-    assert probe.wait_until(lambda: len(inclination) > since and inclination[-1][1].status ==
-                            Inclination.STATUS_OK, timeout=5.0), node.output
+    # Good sets until OK again, within 5 s (the mounting monitor averages over about 0.5 s).
+    assert feed.send_until(probe, lambda: len(inclination) > since and
+                           inclination[-1][1].status == Inclination.STATUS_OK,
+                           timeout=5.0), node.output
     assert abs(inclination[-1][1].theta - THETA) < math.radians(3.0)
     assert node.popen.poll() is None, node.output
 
@@ -203,9 +214,10 @@ def test_controller_acts_only_on_usable_inclinations(processes, probe):
     # Inclinations sent before the controller's subscription is matched are lost, not ignored.
     assert probe.wait_until(lambda: publisher.get_subscription_count() > 0, timeout=20.0), \
         nodes['controller'].output
-    send(50)
-    assert probe.wait_until(lambda: effort and effort[-1][1].effort != 0.0, timeout=20.0), \
-        nodes['controller'].output
+    deadline = time.monotonic() + 20.0
+    while not probe.wait_until(lambda: effort and effort[-1][1].effort != 0.0, timeout=0.0):
+        assert time.monotonic() < deadline, nodes['controller'].output
+        send(10)   # until the controller answers (its side of the match may lag)
     for count, bad in enumerate(({'status': Inclination.STATUS_INVALID}, {'theta': math.nan},
                                  {'theta': math.inf}), start=1):
         stamp = time.time_ns()
