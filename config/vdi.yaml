@@ -41,6 +41,7 @@
     lockstep: false            # wait for the effort answering each sample
     lockstep_timeout: 1.0      # s of wall time
     paused: false              # true: publish and step nothing (addition to ros-api.md)
+    start_when_matched: false  # sample 0 waits for the loop also without lockstep (addition)
     effort_timeout: 0.1        # s of sim time; an older effort drops to zero
     fall_angle: 1.5708         # rad
     publish_clock: false

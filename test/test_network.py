@@ -24,8 +24,13 @@ from suite import node_command
 from vdi_common.testing import executable_path
 
 ROLES = ['sim', 'estimator', 'controller']
-SIM = {'rate_hz': 100.0, 'real_time_factor': 1.0, 'lockstep': False, 'initial_beta': 0.05}
+# Real time, the first sample only once the loop is connected (discovery across the hosts takes
+# seconds, and the leaning body would fall meanwhile).
+SIM = {'rate_hz': 100.0, 'real_time_factor': 1.0, 'lockstep': False, 'initial_beta': 0.05,
+       'start_when_matched': True}
 SETTLE_SECONDS, MEASURED_SECONDS = 6.0, 10.0
+# What each loop node prints once it is up.
+READY = {'estimator': 'inputs /vdi/imu/front', 'controller': 'waiting for inclination'}
 
 
 @pytest.fixture
@@ -56,9 +61,17 @@ def run_loop_across_hosts(network, processes, ros_env, tmp_path, loss_percent=0)
     else:
         sniffer = processes(network.sniffer(capture), 'sniffer')
         sniffer.wait_for_output('sniffing', timeout=10)
-    for index, role in enumerate(ROLES):
+    # The sim last, once the others are up: it runs in real time and the body starts leaning,
+    # so a loop still discovering its peers would let it fall before the test begins.
+    started = {}
+    for index, role in sorted(enumerate(ROLES), key=lambda item: item[1] == 'sim'):
+        if role == 'sim':
+            for other, ready in READY.items():
+                started[other].wait_for_output(ready, timeout=30)
+            time.sleep(1.0)
         command = node_command(role, SIM if role == 'sim' else None, directory=tmp_path)
-        processes(network.command(index, command), role, env=network.peers_env(index, ros_env))
+        started[role] = processes(network.command(index, command), role,
+                                  env=network.peers_env(index, ros_env))
     bag = tmp_path / 'truth_bag'
     recorder = processes(
         network.command(0, [str(executable_path('vdi_bringup', 'record')), '-o', str(bag),

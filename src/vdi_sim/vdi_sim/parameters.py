@@ -75,6 +75,9 @@ SIM_SCHEMA = Schema([replace(row, read_only=True) for row in SHARED_PARAMETERS] 
     _row('lockstep', False, 'wait for the effort answering each sample'),
     _row('paused', False, 'publish and step nothing until set false (e.g. until a recorder is '
          'matched)'),
+    _row('start_when_matched', False, 'also without lockstep, publish sample 0 only once effort '
+         'has a publisher, every known subscriber is matched and each sensor topic has one (a '
+         'real-time loop that must not start before it is connected)'),
     _row('lockstep_timeout', 1.0, 's of wall time to wait for that effort', low=1e-3,
          high=3600.0),
     _row('effort_timeout', 0.1, 's of sim time after which a held effort drops to zero',

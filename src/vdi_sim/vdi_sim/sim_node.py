@@ -117,6 +117,7 @@ class SimNode(Node):
         self._actuation = values['actuation']
         self._mode = mode_code(self._actuation)
         self._publish_clock = values['publish_clock']
+        self._start_when_matched = values['start_when_matched']
         self._init_state()
         self._init_messages()
         self._init_ros()
@@ -226,7 +227,8 @@ class SimNode(Node):
         """Publish the next sample if nothing holds it back (lockstep, pacing, start gate)."""
         if self._waiting or self._paused:
             return
-        if not self._started and self._lockstep and not self._ready_to_start():
+        if not self._started and (self._lockstep or self._start_when_matched) and \
+                not self._ready_to_start():
             return
         if self._schedule is None:
             self._advance()
@@ -250,8 +252,13 @@ class SimNode(Node):
         if self._effort_sub.get_publisher_count() == 0:
             return False
         # A subscriber in the graph whose match is still under way would miss the first samples.
-        return all(publisher.get_subscription_count() >= self.count_subscribers(
-            publisher.topic_name) for publisher in self._sample_publishers)
+        if not all(publisher.get_subscription_count() >= self.count_subscribers(
+                publisher.topic_name) for publisher in self._sample_publishers):
+            return False
+        # Without lockstep nothing waits later: the sensor topics need a matched reader (an
+        # estimator still unknown to this node's graph would not be counted above).
+        return self._lockstep or all(publisher.get_subscription_count() > 0
+                                     for publisher in self._sample_publishers[:3])
 
     def _on_tick(self):
         for _ in range(CATCH_UP_SAMPLES):
