@@ -142,7 +142,7 @@ def test_acceleration_dea_target(beta0):
         assert not noisy.fell and noisy.t[-1] == noisy.scenario.duration
         # every sample on the DEA, the base force positive (applied and commanded)
         assert np.all(np.abs(noisy.truth['theta'][window]) < HALF_DEGREE)
-        assert np.all(noisy.effort[window] > 0.0)
+        assert np.all(noisy.effort > 0.0)   # applied: the whole run, as before
         assert np.all(noisy.control['effort_unsaturated'][window] > 0.0)
 
 
