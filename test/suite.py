@@ -45,6 +45,12 @@ def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'est
                             f'{role}{namespace.replace("/", "_")}') for role in roles}
 
 
+class Recording(list):
+    """What RosProbe.record receives, with the subscription that receives it."""
+
+    subscription = None
+
+
 class RosProbe:
     """A test node on the given domain: record topics, publish, call services, set parameters."""
 
@@ -68,14 +74,19 @@ class RosProbe:
                     raise
 
     def record(self, topic, message_type, depth=10000):
-        """Return a list that receives (receive time, message) of topic from now on."""
-        received = []
+        """
+        Return a list that receives (receive time, message) of topic from now on.
+
+        Its `subscription` tells when a publisher is matched on the probe's side.
+        """
+        received = Recording()
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
         def on_message(message):
             with self._lock:
                 received.append((time.monotonic(), message))
-        self.node.create_subscription(message_type, topic, on_message, qos)
+        received.subscription = self.node.create_subscription(message_type, topic, on_message,
+                                                              qos)
         return received
 
     def publisher(self, topic, message_type, depth=10000):

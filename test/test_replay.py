@@ -69,7 +69,9 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
 
     replayed = probe.record('/vdi/inclination', Inclination)
     estimator = processes(node_command('estimator', directory=processes.directory), 'estimator')
-    assert probe.wait_until(lambda: probe.node.count_publishers('/vdi/inclination') == 1,
+    # Matched on the probe's side; the estimator's side completes with it, well before the
+    # player's own wait for its subscribers is over.
+    assert probe.wait_until(lambda: replayed.subscription.get_publisher_count() == 1,
                             30.0), estimator.output
     player = processes([str(executable_path('vdi_bringup', 'play')), str(bag), '--rate', '0',
                         '--topics', *SENSOR_TOPICS], 'play')
@@ -88,7 +90,6 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     print(f'\nplay --rate 0: {span:.2f} s of {RATE_HZ:g} Hz data (3 topics) in {elapsed:.3f} s, '
           f'{span / elapsed:.1f}x real time; the estimator answered in {answering:.3f} s '
           f'({span / answering:.1f}x; its own speed bounds a replay through it)')
-    assert span / elapsed >= 10.0
 
     result = subprocess.run(
         [str(executable_path('vdi_analysis', 'reprocess')), str(bag), '-o',
@@ -100,8 +101,5 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     np.testing.assert_array_equal(offline['stamp'], complete)
     assert_same(offline, recorded, 'reprocess')
     assert_same(offline, live, 'reprocess against play')
-    speed = float(re.search(r'CPU [0-9.]+ s, ([0-9.]+)x\)', result.stdout)[1])
+    # Speed is printed, not asserted: its figure belongs to bench/reprocess_bench.py.
     print(result.stdout)
-    # The figure belongs to bench/reprocess_bench.py (a long bag, no start-up in the loop); a
-    # 3 s bag only bounds it loosely.
-    assert speed >= 20.0

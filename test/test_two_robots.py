@@ -13,10 +13,12 @@ def test_two_namespaced_robots_balance_independently(processes, probe):
     truth = {}
     for namespace, beta in ROBOTS.items():
         start_suite(processes, {'sim': {'initial_beta': beta, 'real_time_factor': 1.0,
-                                        'lockstep': False, 'paused': True}},
+                                        'lockstep': False, 'paused': True,
+                                        'start_when_matched': True}},
                     namespace=namespace)
         truth[namespace] = probe.record(f'{namespace}/truth', PendulumState)
-    # Recorded from the first sample on: the sims start once the probe is matched.
+    # Recorded from the first sample on: the sims start once the probe is matched, and each body
+    # is held until its own loop answers (matching under load can take longer than a fall).
     for namespace in ROBOTS:
         assert probe.wait_until(
             lambda: probe.node.count_publishers(f'{namespace}/truth') == 1, timeout=30.0)

@@ -142,6 +142,21 @@ def test_paced_effort_held_then_dropped_after_effort_timeout(executor, context, 
         [0.0] * (len(efforts) - held[-1] - 1)
 
 
+def test_start_when_matched_holds_the_body_until_the_first_effort(executor, context, namespace):
+    probe = Probe(context, namespace, topics=('imu/front', 'imu/rear', 'gyro', 'truth'))
+    sim = make_sim(context, namespace, start_when_matched=True, initial_beta=0.1)
+    executor.add_node(probe.node)
+    executor.add_node(sim)
+    assert spin_until(executor, lambda: len(probe.truth) >= 30, 30.0)
+    # Time runs, the body does not: unheld, it would have fallen by several degrees in 0.3 s.
+    assert {(msg.beta, msg.omega) for msg in probe.truth} == {(0.1, 0.0)}
+    assert len({stamp_ns(msg) for msg in probe.truth}) == len(probe.truth)
+    sent = len(probe.truth)
+    probe.send(0.0, probe.truth[-1].header.stamp)
+    assert spin_until(executor, lambda: len(probe.truth) >= sent + 30, 30.0)
+    assert probe.truth[-1].beta > 0.1 and probe.truth[-1].omega > 0.0
+
+
 def test_bad_efforts_are_rejected_and_the_sim_keeps_publishing(executor, context, namespace,
                                                                capfd):
     probe = Probe(context, namespace, topics=('truth', '/diagnostics'))

@@ -76,7 +76,8 @@ SIM_SCHEMA = Schema([replace(row, read_only=True) for row in SHARED_PARAMETERS] 
     _row('paused', False, 'publish and step nothing until set false (e.g. until a recorder is '
          'matched)'),
     _row('start_when_matched', False, 'also without lockstep, publish sample 0 only once effort '
-         'has a publisher, every known subscriber is matched and each sensor topic has one (a '
+         'has a publisher, every known subscriber is matched and each sensor topic has one, and '
+         'hold the body in its initial state until the first effort command arrives (a '
          'real-time loop that must not start before it is connected)'),
     _row('lockstep_timeout', 1.0, 's of wall time to wait for that effort', low=1e-3,
          high=3600.0),

@@ -139,6 +139,8 @@ class SimNode(Node):
         self._applied = 0.0           # effort held over the interval before the current state
         self._hold = EffortHold(self._mode, timeout_ns=0)
         self._waiting = False         # lockstep: the latest sample awaits its effort
+        # start_when_matched: the body is held in its initial state until the first effort.
+        self._released = not self._start_when_matched
         self._published_at = 0.0      # wall (monotonic) time of the latest sample
         self._schedule = None         # PacedSchedule while real_time_factor > 0
         self._rtf = None
@@ -290,7 +292,7 @@ class SimNode(Node):
             self._started = True
             self._epoch_ns = 0 if self._publish_clock else time.time_ns()
             self._hold.restart(self._epoch_ns)
-        if self._state_published:
+        if self._state_published and self._released:
             self._step()
         self._k += 1
         self._stamp_ns = self._epoch_ns + round(self._k * NANOSECONDS / self._rate_hz)
@@ -364,6 +366,10 @@ class SimNode(Node):
                 f'{(stamp_ns - self._stamp_ns) * 1e-9:+.3f} s from the latest sample, beyond '
                 f'effort_timeout {self._hold.timeout_ns * 1e-9:g} s (the stamp must be that of '
                 'the sample it answers; another clock? check use_sim_time)')
+        if accepted and not self._released:
+            self._released = True
+            self.get_logger().info(f'first effort command at {stamp_ns * 1e-9:.6f} s: the body '
+                                   'is released')
         if accepted and self._waiting and stamp_ns == self._stamp_ns:
             self._waiting = False
             self._try_advance()
