@@ -43,8 +43,8 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 (DEGRADED) ω is carried by the ω̇ measurements alone. centripetal_source only affects the closed
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
-Outputs: θ, θ̇ = ω − c (the rate of θ; equal to the bias-corrected gyro on a steady DEA),
-theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
+Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
+acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
 closed form's (its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is
 taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
 variances and is ignored).
@@ -76,10 +76,9 @@ _KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
-# Entries that _combine mixes: states θ, ω, ω̇, c, g̃, b_g; covariance θθ, ωω, cc, ωc, g̃g̃, bb.
-_MIX_STATES = np.array([THETA, OMEGA, OMEGA_DOT, DEA_RATE, G_TILDE, GYRO_BIAS])
-_MIX_ROWS = np.array([THETA, OMEGA, DEA_RATE, OMEGA, G_TILDE, GYRO_BIAS])
-_MIX_COLS = np.array([THETA, OMEGA, DEA_RATE, DEA_RATE, G_TILDE, GYRO_BIAS])
+# Entries that _combine mixes: states θ, ω, ω̇, g̃, b_g; the variances of θ, ω, g̃, b_g.
+_MIX_STATES = np.array([THETA, OMEGA, OMEGA_DOT, G_TILDE, GYRO_BIAS])
+_MIX_VARIANCES = np.array([THETA, OMEGA, G_TILDE, GYRO_BIAS])
 
 
 @dataclass(frozen=True)
@@ -296,8 +295,8 @@ class FusedEstimator:
             off = out[0] - cf_theta
             if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
                     and math.isfinite(self._p.sum()) and min(self._x[:, G_TILDE].tolist()) > 0.0):
-                self._bias, self._bias_variance = out[8:10]
-                self._gains, self._gain_variances = out[10:12]
+                self._bias, self._bias_variance = out[7:9]
+                self._gains, self._gain_variances = out[9:11]
                 return self._output(out, beta, beta_variance)
             self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
                         cf_g_tilde, cf_g_tilde_variance)
@@ -312,10 +311,10 @@ class FusedEstimator:
         configured bias, both white, unlike the filtered θ, g̃, ω; the fused filter's learned
         bias is not used: it is unobservable while the DEA moves, and learned wrong there.
         """
-        theta, rate, omega_dot, g_tilde, var_theta, var_rate, var_g = combined[:7]
-        return {'theta': theta, 'theta_dot': rate, 'theta_ddot': omega_dot, 'g_tilde': g_tilde,
+        theta, omega, omega_dot, g_tilde, var_theta, var_omega, var_g = combined[:7]
+        return {'theta': theta, 'theta_dot': omega, 'theta_ddot': omega_dot, 'g_tilde': g_tilde,
                 'phi': beta - theta, 'beta': beta, 'theta_variance': var_theta,
-                'theta_dot_variance': var_rate, 'g_tilde_variance': var_g,
+                'theta_dot_variance': var_omega, 'g_tilde_variance': var_g,
                 'beta_variance': beta_variance}
 
     def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
@@ -470,25 +469,24 @@ class FusedEstimator:
         self._mu = (steady / (steady + moving), moving / (steady + moving))
 
     def _combine(self):
-        """Return θ, θ̇, ω̇, g̃, their variances, ω, b_g and var b_g of the weighted mix."""
+        """Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix)."""
         mu = self._mu
-        (t0, w0, a0, c0, g0, b0), (t1, w1, a1, c1, g1, b1) = self._x[:, _MIX_STATES].tolist()
-        (ptt0, pww0, pcc0, pwc0, pgg0, pbb0), (ptt1, pww1, pcc1, pwc1, pgg1, pbb1) = \
-            self._p[:, _MIX_ROWS, _MIX_COLS].tolist()
+        (t0, w0, a0, g0, b0), (t1, w1, a1, g1, b1) = self._x[:, _MIX_STATES].tolist()
+        (ptt0, pww0, pgg0, pbb0), (ptt1, pww1, pgg1, pbb1) = \
+            self._p[:, _MIX_VARIANCES, _MIX_VARIANCES].tolist()
         out = []
-        for mean0, mean1, var0, var1 in ((t0, t1, ptt0, ptt1), (w0 - c0, w1 - c1,
-                                         pww0 + pcc0 - 2.0 * pwc0, pww1 + pcc1 - 2.0 * pwc1),
+        for mean0, mean1, var0, var1 in ((t0, t1, ptt0, ptt1), (w0, w1, pww0, pww1),
                                          (g0, g1, pgg0, pgg1), (b0, b1, pbb0, pbb1)):
             # the mixture's variance: mean of the variances plus spread of the means
             mean = mu[0] * mean0 + mu[1] * mean1
             out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
-        theta, var_theta, rate, var_rate, g_tilde, var_g, bias, var_bias = out
+        theta, var_theta, omega, var_omega, g_tilde, var_g, bias, var_bias = out
         gains, variances = list(self._gains), list(self._gain_variances)
         for i, state in enumerate(range(RATE_GAIN, self._size)):
             gains[i] = mu[0] * self._x[0, state] + mu[1] * self._x[1, state]
             variances[i] = mu[0] * self._p[0, state, state] + mu[1] * self._p[1, state, state]
-        return (theta, rate, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_rate, var_g,
-                mu[0] * w0 + mu[1] * w1, bias, var_bias, tuple(gains), tuple(variances))
+        return (theta, omega, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_omega, var_g,
+                bias, var_bias, tuple(gains), tuple(variances))
 
     def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
         """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
