@@ -28,7 +28,11 @@
     base_profile: none         # a_h follows from the force
     heave_amplitude: 0.0       # m/s^2
 
-# vdi_estimator: the defaults of config/vdi.yaml (closed form). Section owned by the estimator.
+# vdi_estimator: the defaults of config/vdi.yaml, but the effort is the base force: the DEA
+# moves with it.
+/**/vdi_estimator:
+  ros__parameters:
+    actuation: acceleration
 
 # vdi_controller: the paper's gains (vdi-model.md section 6) with this project's projection
 # bounds, effort limit and fall angle (the acceleration.* preset of config/vdi.yaml). Every

@@ -49,6 +49,8 @@
 /**/vdi_estimator:
   ros__parameters:
     mode: closed_form          # closed_form | fused
+    actuation: torque          # none | torque | acceleration: what the commands on effort are
+    effort_wait: 0.05          # s a set waits for the effort answering the previous one
     centripetal_source: accelerometers   # accelerometers | gyro
     sync_tolerance: 0.0004     # s, front/rear/gyro stamps that belong to one sample
     gyro_timeout: 0.1          # s

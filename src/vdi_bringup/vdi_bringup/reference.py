@@ -32,7 +32,7 @@ def scenario(sim, estimator, controller, duration):
     Return the harness scenario of the nodes' parameters (dicts of what files give, ROS names).
 
     Raise vdi_common.schema.ParameterError where a node would refuse to start, ValueError when
-    the sim's actuation is not the controller's mode.
+    the sim's actuation, or the estimator's (unless none), is not the controller's mode.
     """
     sim = SIM_SCHEMA.resolve(sim)
     estimator_mode, estimator_options = estimator_arguments(ESTIMATOR_SCHEMA.resolve(estimator))
@@ -40,6 +40,9 @@ def scenario(sim, estimator, controller, duration):
     if sim['actuation'] != mode:
         raise ValueError(f"the sim is actuated by {sim['actuation']!r} but the controller "
                          f'runs in {mode!r} mode')
+    if estimator_options['actuation'] not in (None, mode):
+        raise ValueError(f"the estimator models {estimator_options['actuation']!r} efforts but "
+                         f'the controller runs in {mode!r} mode')
     return Scenario(
         mode=mode, initial_beta=sim['initial_beta'], initial_omega=sim['initial_omega'],
         duration=duration, rate_hz=sim['rate_hz'], substeps=sim['substeps'],

@@ -28,6 +28,7 @@ from vdi_estimator.estimate import (
     MSG_NONFINITE_GYRO, MSG_OUT_OF_PLANE, STATUS_DEGRADED, STATUS_INVALID, STATUS_OK)
 from vdi_estimator.imu_wire import CDR_LE, imu_values, NotLittleEndianCdr, read_imu
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA
+from vdi_msgs.msg import EffortCommand
 
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
@@ -89,6 +90,83 @@ def test_run_time_change_of_centripetal_source_takes_effect(bench_factory):
     samples = bench.samples(50)
     bench.feed(samples)
     assert_same(bench.inclinations, pure_estimates(samples, centripetal_source='gyro'))
+
+
+# Effort --------------------------------------------------------------------------------------
+
+EFFORTS = [0.0 if k < 20 else 300.0 * math.sin(0.3 * k) for k in range(80)]   # N m
+
+
+def effort_publisher(bench):
+    """Return a publisher of effort, matched both ways with the node."""
+    publisher = bench.tester.create_publisher(EffortCommand, 'effort', 10)
+    bench.spin_until(lambda: publisher.get_subscription_count() == 1
+                     and bench.node._effort_subscription.get_publisher_count() == 1, 15.0,
+                     'the effort match')
+    return publisher
+
+
+def send_effort(publisher, effort, stamp, mode=EffortCommand.MODE_TORQUE):
+    msg = EffortCommand(mode=mode, effort=effort)
+    msg.header.stamp = stamp
+    publisher.publish(msg)
+
+
+def test_each_set_is_estimated_with_the_effort_held_before_it(bench_factory):
+    bench = bench_factory([('mode', 'fused'), ('actuation', 'torque'), ('effort_wait', 5.0)])
+    publisher = effort_publisher(bench)
+    samples = bench.samples(len(EFFORTS))
+    for k, sample in enumerate(samples):
+        # The worst order for a lockstep loop: the next sample before the previous answer.
+        bench.publish(sample)
+        if k > 0:
+            bench.spin_for(0.005)
+            send_effort(publisher, EFFORTS[k - 1], samples[k - 1].stamp())
+        bench.wait_for_inclination(sample)
+    assert len(bench.inclinations) == len(samples)
+    held = [0.0] + EFFORTS[:-1]   # zero before the first command, as the plant holds it
+    estimator = make_estimator('fused', geometry=(2.0, 0.25), actuation='torque')
+    expected = [estimator.update(stamp_seconds(s.stamp()), s.front, s.rear, s.gyro_rate,
+                                 (tuple(s.front_covariance), tuple(s.rear_covariance)),
+                                 s.gyro_covariance[1], applied_effort=u)
+                for s, u in zip(samples, held)]
+    assert_same(bench.inclinations, expected)
+    # The efforts changed the estimate: without them it differs.
+    unaware = pure_estimates(samples, mode='fused')
+    assert any(m.theta != e.theta for m, e in zip(bench.inclinations, unaware))
+    _, values = bench.next_diagnostics()
+    assert values['efforts received'] == str(len(samples) - 1)
+    assert values['effort waits timed out'] == '0'
+
+
+def test_a_controller_that_stops_answering_delays_one_set_only(bench_factory):
+    bench = bench_factory([('mode', 'fused'), ('effort_wait', 0.2)])
+    publisher = effort_publisher(bench)
+    first, *rest = bench.samples(30)
+    bench.feed([first])
+    send_effort(publisher, 10.0, first.stamp())
+    bench.spin_for(0.1)
+    started = time.monotonic()
+    bench.feed(rest)
+    # One wait of effort_wait for the missing answer, then no more waiting.
+    assert time.monotonic() - started < 0.2 + 5.0
+    assert len(bench.inclinations) == 30
+    _, values = bench.next_diagnostics()
+    assert values['effort waits timed out'] == '1'
+
+
+def test_efforts_of_another_mode_are_rejected_and_counted(bench_factory):
+    bench = bench_factory([('mode', 'fused'), ('actuation', 'torque'), ('effort_wait', 0.0)])
+    publisher = effort_publisher(bench)
+    samples = bench.samples(20)
+    for sample in samples:
+        bench.feed([sample])
+        send_effort(publisher, 50.0, sample.stamp(), mode=EffortCommand.MODE_ACCELERATION)
+    bench.spin_for(0.2)
+    # Every command was rejected: the estimates are those of an estimator told nothing.
+    assert_same(bench.inclinations, pure_estimates(samples, mode='fused', actuation='torque'))
+    _, values = bench.next_diagnostics()
+    assert values['efforts rejected mode'] == str(len(samples))
 
 
 # Bad input: each case feeds good samples, the bad one, good ones again ----------------------
@@ -533,8 +611,9 @@ def test_mode_fused_is_accepted_when_available_else_rejected(bench_factory):
     assert result.successful, result.reason
     samples = bench.samples(50)
     bench.feed(samples)
-    # The node's output is the fused estimator's, sample for sample, and not the closed form's.
-    assert_same(bench.inclinations, pure_estimates(samples, mode='fused'))
+    # The node's output is the fused estimator's (of the default actuation), sample for
+    # sample, and not the closed form's.
+    assert_same(bench.inclinations, pure_estimates(samples, mode='fused', actuation='torque'))
     closed = pure_estimates(samples)
     assert not np.allclose([m.theta for m in bench.inclinations], [e.theta for e in closed])
     assert bench.node._report()[2]['mode'] == 'fused'

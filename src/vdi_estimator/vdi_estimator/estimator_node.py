@@ -32,6 +32,15 @@ unmatched and overflowing samples are dropped and counted per reason. When both
 accelerometers jump back by more than `max_future` (a restarted simulator, a looped bag), the
 synchronizer and the estimator start afresh.
 
+Effort: the commands on `effort` (vdi_msgs/EffortCommand, the controller's output, reliable
+depth 10) of the configured `actuation` are kept (`applied_effort.EffortHistory`); each set is
+estimated with the newest one stamped before it, the effort the plant held over the interval
+(the fused estimator models its steps; the closed form ignores it). Commands of another mode or
+not finite are rejected, counted and warned about. While the effort has a publisher, a set waits
+up to `effort_wait` s for the command answering the previous set, so that in a lockstep loop the
+estimate never depends on which of the two arrives first; a wait that times out is warned about
+and the following sets do not wait until the controller answers the latest set again.
+
 Output: one vdi_msgs/Inclination per synchronized set, stamped with the front stamp, frame
 `body_frame_id`; status and message come from the estimator (estimate.py): INVALID for
 non-finite readings, invalid variances, g_tilde < min_g_tilde; DEGRADED for a stale gyro (no gyro
@@ -62,7 +71,7 @@ its reported noise plus `rest_gyro_tolerance` / `rest_accel_tolerance`; the cali
 refused, and so is a second request while one is running.
 """
 
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import replace
 from functools import partial
 import math
@@ -85,6 +94,7 @@ from vdi_common.node_main import run_node
 from vdi_common.parameters import ParameterTable
 from vdi_common.qos import quiet_subscription, sensor_data_qos
 from vdi_common.stamps import NANOSECONDS
+from vdi_estimator.applied_effort import EffortHistory, REJECT_MODE, REJECT_NON_FINITE
 from vdi_estimator.calibration import RestCalibration
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from vdi_estimator.imu_wire import ANGULAR_VELOCITY, ANGULAR_VELOCITY_COVARIANCE
@@ -94,9 +104,9 @@ from vdi_estimator.imu_wire import read_imu, unknown_covariance
 from vdi_estimator.inclination import INCLINATION_FIELDS
 from vdi_estimator.mounting_check import CHECKS, mounting_message, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_KEYS
-from vdi_estimator.parameters import ESTIMATOR_SCHEMA, SYNC_KEYS
+from vdi_estimator.parameters import ESTIMATOR_SCHEMA, NO_ACTUATION, SYNC_KEYS
 from vdi_estimator.sync import DROP_REASONS, SOURCES
-from vdi_msgs.msg import Inclination
+from vdi_msgs.msg import EffortCommand, Inclination
 
 TOPICS = {'front': 'imu/front', 'rear': 'imu/rear', 'gyro': 'gyro'}
 STATUS_NAMES = {STATUS_OK: 'OK', STATUS_DEGRADED: 'DEGRADED', STATUS_INVALID: 'INVALID'}
@@ -116,8 +126,16 @@ class EstimatorNode(Node):
         values = self._table.declare(self)
         self._estimator = self._sync = self._estimator_args = self._sync_args = None
         self._mountings = self._monitor = self._monitor_args = None
+        self._actuation = self._efforts = None
+        self._pending = deque()       # sets waiting for the effort answering the previous one
+        self._previous_stamp_ns = None
+        self._effort_late = False     # a wait timed out: no waiting until the controller answers
         self._retired_drops = Counter()
         self._message = Inclination()
+        # One-shot: started when a set begins to wait for its effort (steady clock: wall time).
+        self._effort_timer = self.create_timer(
+            1.0, self._on_effort_wait_over, clock=Clock(clock_type=ClockType.STEADY_TIME),
+            autostart=False)
         self._apply(values)
         self.add_post_set_parameters_callback(lambda _: self._apply(self._table.values))
 
@@ -138,6 +156,8 @@ class EstimatorNode(Node):
 
         depth = values['queue_depth']
         self._publisher = self.create_publisher(Inclination, 'inclination', depth)
+        self._effort_subscription = self.create_subscription(
+            EffortCommand, 'effort', self._on_effort, 10, event_callbacks=quiet_subscription())
         self._subscriptions_by_source = {
             source: self.create_subscription(
                 Imu, TOPICS[source],
@@ -153,7 +173,8 @@ class EstimatorNode(Node):
                                 callback_group=services)]
         self._diagnostics = DiagnosticsPublisher(self, self._report)
         self.get_logger().info(
-            f"mode {values['mode']}, l = {values['sensor_distance']} m, "
+            f"mode {values['mode']}, actuation {values['actuation']}, "
+            f"l = {values['sensor_distance']} m, "
             f"d = {values['sensor_baseline']} m; inputs "
             + ', '.join(self.resolve_topic_name(topic) for topic in TOPICS.values()))
 
@@ -168,8 +189,16 @@ class EstimatorNode(Node):
         self._max_future = values['max_future']
         estimator_args = {key: values[key] for key in ESTIMATOR_KEYS}
         if estimator_args != self._estimator_args:
+            self._drain(force=True)
             self._estimator = build_estimator(values)
             self._estimator_args = estimator_args
+        if values['actuation'] != self._actuation:
+            self._actuation = values['actuation']
+            self._efforts = (None if self._actuation == NO_ACTUATION
+                             else EffortHistory(self._actuation))
+        self._effort_wait = values['effort_wait']
+        if self._effort_wait > 0.0:
+            self._effort_timer.timer_period_ns = round(self._effort_wait * NANOSECONDS)
         sync_args = {key: values[key] for key in SYNC_KEYS}
         if sync_args != self._sync_args:
             self._retire_synchronizer()
@@ -297,8 +326,8 @@ class EstimatorNode(Node):
     def _push(self, source, stamp, data):
         t = stamp[0] + stamp[1] * 1e-9
         self._detect_restart(source, t)
-        for sample_set in self._sync.push(source, t, (stamp, data)):
-            self._publish(sample_set)
+        self._pending.extend(self._sync.push(source, t, (stamp, data)))
+        self._drain()
 
     def _detect_restart(self, source, t):
         """Start afresh once both accelerometers jumped back by more than max_future."""
@@ -311,13 +340,62 @@ class EstimatorNode(Node):
             self.get_logger().warning(
                 f'sample stamps jumped back to {t:.3f} s: restarting the synchronizer and '
                 'the estimator')
+            self._drain(force=True)
             self._sync.reset()
             self._estimator.reset()
             self._monitor.reset()
+            if self._efforts is not None:
+                self._efforts.reset()
+            self._previous_stamp_ns = None
             self._newest = dict.fromkeys(SOURCES, -math.inf)
             self._newest[source] = t
             self._jumped_back.clear()
             self._restarts += 1
+
+    def _on_effort(self, msg):
+        if self._efforts is None:
+            return
+        self._activity.count('efforts_received')
+        stamp_ns = msg.header.stamp.sec * NANOSECONDS + msg.header.stamp.nanosec
+        reason = self._efforts.offer(msg.mode, msg.effort, stamp_ns)
+        if reason:
+            detail = (f'mode {msg.mode}, but actuation is {self._actuation}'
+                      if reason == REJECT_MODE else f'{msg.effort} is not finite')
+            self._activity.count_and_warn(('effort_rejected', reason),
+                                          f'effort: rejected, {detail}; the estimator goes on '
+                                          'without it')
+            return
+        if self._effort_late and self._efforts.answered(self._previous_stamp_ns or 0):
+            self._effort_late = False
+        self._drain()
+
+    def _on_effort_wait_over(self):
+        self._effort_timer.cancel()
+        if self._pending:
+            self._activity.count_and_warn(
+                'effort_waits_timed_out',
+                f'no effort answered the set stamped {self._previous_stamp_ns * 1e-9:.6f} s '
+                f'within effort_wait {self._effort_wait:g} s: estimating with the effort held '
+                'before it, and without waiting until the controller answers again')
+            self._effort_late = True
+            self._drain(force=True)
+
+    def _drain(self, force=False):
+        """Estimate the pending sets in order; a set may wait for the previous one's effort."""
+        while self._pending:
+            if not force and self._must_wait():
+                if self._effort_timer.is_canceled():
+                    self._effort_timer.reset()
+                return
+            self._effort_timer.cancel()
+            self._publish(self._pending.popleft())
+
+    def _must_wait(self):
+        """Return True while the command answering the previous set may still come."""
+        return (self._efforts is not None and self._effort_wait > 0.0 and not self._effort_late
+                and self._previous_stamp_ns is not None
+                and not self._efforts.answered(self._previous_stamp_ns)
+                and self._effort_subscription.get_publisher_count() > 0)
 
     # Output ---------------------------------------------------------------------------------
 
@@ -333,8 +411,11 @@ class EstimatorNode(Node):
             accel_variance = front_variance[0]
         else:
             accel_variance = (front_variance, rear_variance)
+        stamp_ns = sec * NANOSECONDS + nanosec
+        effort = None if self._efforts is None else self._efforts.held_before(stamp_ns)
+        self._previous_stamp_ns = stamp_ns
         estimate = self._estimator.update(sample_set.stamp, front, rear, rate, accel_variance,
-                                          rate_variance, sample_set.gyro_valid)
+                                          rate_variance, sample_set.gyro_valid, effort)
         estimate = self._check_mounting(sample_set.stamp, front, front_variance, rear,
                                         rear_variance, body_rates, estimate)
         msg = self._message
@@ -451,6 +532,11 @@ class EstimatorNode(Node):
             values[f'sets {name}'] = counts['status', status]
         values['sets without gyro'] = self._sync.emitted_without_gyro
         values['clock restarts'] = self._restarts
+        values['actuation'] = self._actuation
+        values['efforts received'] = counts['efforts_received']
+        for reason in (REJECT_MODE, REJECT_NON_FINITE):
+            values[f'efforts rejected {reason}'] = counts['effort_rejected', reason]
+        values['effort waits timed out'] = counts['effort_waits_timed_out']
         if self._ages_ns:
             ages = np.percentile(self._ages_ns, (50, 99, 100)) * 1e-6
             for name, age in zip(('p50', 'p99', 'max'), ages):

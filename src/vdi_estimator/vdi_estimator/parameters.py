@@ -6,6 +6,7 @@ harness twin of a ROS run and the offline tools resolve parameter files against 
 builders turn resolved values into the estimator and the synchronizer, the same for all.
 """
 
+from vdi_common.actuation import ACTUATIONS
 from vdi_common.mounting import mounting_parameters
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_estimator import ESTIMATOR_MODES, make_estimator
@@ -14,7 +15,10 @@ from vdi_estimator.sync import StampSynchronizer
 
 # The parameters each built object depends on: a change of one of them rebuilds it.
 ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'centripetal_source',
-                  'min_g_tilde', 'gyro_bias', 'accel_bias_front', 'accel_bias_rear')
+                  'min_g_tilde', 'gyro_bias', 'accel_bias_front', 'accel_bias_rear',
+                  'actuation')
+# The estimator's `actuation` values: an actuation of vdi_common.actuation, or none.
+NO_ACTUATION = 'none'
 SYNC_KEYS = ('sync_tolerance', 'gyro_timeout', 'max_future')
 
 
@@ -24,7 +28,8 @@ def estimator_arguments(values):
         'geometry': (values['sensor_distance'], values['sensor_baseline']),
         'gravity': values['gravity'], 'centripetal_source': values['centripetal_source'],
         'min_g_tilde': values['min_g_tilde'], 'gyro_bias': values['gyro_bias'],
-        'accel_bias': (values['accel_bias_front'], values['accel_bias_rear'])}
+        'accel_bias': (values['accel_bias_front'], values['accel_bias_rear']),
+        'actuation': None if values['actuation'] == NO_ACTUATION else values['actuation']}
 
 
 def build_estimator(values):
@@ -59,6 +64,15 @@ ESTIMATOR_SCHEMA = Schema([
     Parameter('centripetal_source', 'accelerometers',
               'where the centripetal term l omega^2 of g_tilde cos(theta) comes from',
               choices=CENTRIPETAL_SOURCES),
+    Parameter('actuation', 'torque',
+              "what the commands on 'effort' are: the fused estimator models their steps "
+              "(none: it ignores them; commands of another mode are rejected)",
+              choices=(NO_ACTUATION, *ACTUATIONS)),
+    Parameter('effort_wait', 0.05,
+              "s of wall time a set waits for the command answering the previous set, so that "
+              "it is estimated with the effort the plant got (0: never waits); after a wait "
+              "that times out, sets do not wait until a command answers the latest set",
+              low=0.0, high=10.0),
     Parameter('sync_tolerance', 0.0004, 's: front/rear/gyro stamps that belong to one sample',
               low=1e-9, high=1.0),
     Parameter('gyro_timeout', 0.1, 's of sample time without a gyro sample: gyro stale, DEGRADED',
