@@ -5,10 +5,10 @@ The fused estimator models the effort's steps (`FusedEstimator(actuation=...)`),
 stamped t_k it takes the effort held over the interval that ends at t_k: the newest command
 stamped before t_k (a controller stamps its command with the sample it answers, and the plant
 holds it until the next one), and zero before the first command, as a plant idles (vdi_sim holds
-zero until then, and so does the pure harness). `EffortHistory` keeps the recent commands of one actuation and
-answers that question; `answered` tells whether the command answering a given sample has come,
-which is what a node waits for to give a lockstep loop's estimator the same efforts as the pure
-harness, whatever the order in which the effort and the next sample arrive.
+zero until then, and so does the pure harness). `EffortHistory` keeps the recent commands of one
+actuation and answers that question; `answered` tells whether the command answering a given
+sample has come, which is what a node waits for to give a lockstep loop's estimator the same
+efforts as the pure harness, whatever the order in which the effort and the next sample arrive.
 """
 
 from collections import deque
