@@ -44,10 +44,11 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
-acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
-closed form's (its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is
-taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
-variances and is ignored).
+acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot =
+ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the closed form's
+(its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is taken as
+independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances
+and is ignored).
 """
 
 from dataclasses import dataclass
