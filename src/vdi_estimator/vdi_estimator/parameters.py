@@ -65,13 +65,13 @@ ESTIMATOR_SCHEMA = Schema([
               'where the centripetal term l omega^2 of g_tilde cos(theta) comes from',
               choices=CENTRIPETAL_SOURCES),
     Parameter('actuation', 'torque',
-              "what the commands on 'effort' are: the fused estimator models their steps "
-              "(none: it ignores them; commands of another mode are rejected)",
+              'what the commands on effort are: the fused estimator models their steps '
+              '(none: it ignores them; commands of another mode are rejected)',
               choices=(NO_ACTUATION, *ACTUATIONS)),
     Parameter('effort_wait', 0.05,
-              "s of wall time a set waits for the command answering the previous set, so that "
-              "it is estimated with the effort the plant got (0: never waits); after a wait "
-              "that times out, sets do not wait until a command answers the latest set",
+              's of wall time a set waits for the command answering the previous set, so that '
+              'it is estimated with the effort the plant got (0: never waits); after a wait '
+              'that times out, sets do not wait until a command answers the latest set',
               low=0.0, high=10.0),
     Parameter('sync_tolerance', 0.0004, 's: front/rear/gyro stamps that belong to one sample',
               low=1e-9, high=1.0),
