@@ -8,11 +8,12 @@ The estimator's parameters are resolved against `vdi_estimator.parameters.ESTIMA
 the node would: the defaults, then each --params-file as rcl applies it to the node
 NS/vdi_estimator, then -p (YAML values), then --mode. The bag's NS/imu/front, NS/imu/rear and
 NS/gyro (sensor_msgs/Imu) are read in the bag's order as raw CDR (`imu_wire.read_imu`) and go
-through what the node does with them: the frame_id check, `vdi_estimator.readings` (covariance
-defaults, flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart when time
+through what the node does with them: the frame_id check, `vdi_estimator.readings` (the
+rotation of each sensor's `*_rotation` into vdi_body, covariance defaults, flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart when time
 jumps back, the estimator from `build_estimator`. The completed sets are estimated in chunks
 with the estimator's batch, which gives the results of one update per set. What the node checks
-against its own clock (a stamp max_future ahead of it) has no counterpart offline.
+against its own clock (a stamp max_future ahead of it) has no counterpart offline, nor has its
+mounting consistency monitor (which only adds DEGRADED to sets it finds inconsistent).
 
 OUT is a new bag with NS/inclination (vdi_msgs/Inclination, stamped with the front stamp, frame
 body_frame_id, as the node publishes it; bag time: that of the message that completed the set)
@@ -36,6 +37,7 @@ from tqdm import tqdm
 from vdi_analysis.bag import BagWriter, make_typestore
 from vdi_analysis.inclination_cdr import serialize_inclination, VALUE_FIELDS
 from vdi_analysis.parameter_files import node_parameters
+from vdi_common.mounting import Mounting
 from vdi_common.schema import ParameterError
 from vdi_common.stamps import NANOSECONDS
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
@@ -84,9 +86,11 @@ class Reprocessor:
         self.restart = RestartDetector(values['max_future'])
         self.rejected = {source: {'wrong_frame_id': 0, 'malformed': 0} for source in SOURCES}
         self.flagged = {source: {} for source in SOURCES}
-        self._inputs = {  # source: (expected frame_id, Imu fields -> input, default variance)
+        # source: (expected frame_id, Imu fields -> input, default variance, mounting)
+        self._inputs = {
             source: (values[f'{source}_frame_id'], gyro_input if source == 'gyro' else accel_input,
-                     values['gyro_noise_variance' if source == 'gyro' else 'accel_noise_variance'])
+                     values['gyro_noise_variance' if source == 'gyro' else 'accel_noise_variance'],
+                     Mounting(values[f'{source}_rotation']))
             for source in SOURCES}
         self._sink = sink
         self._pending = []   # (bag timestamp, SampleSet) not estimated yet
@@ -102,12 +106,12 @@ class Reprocessor:
         except Exception:   # whatever a malformed message raises, as the node counts it
             self.rejected[source]['malformed'] += 1
             return
-        expected, to_input, default_variance = self._inputs[source]
+        expected, to_input, default_variance, mounting = self._inputs[source]
         if frame_id != expected:
             self.rejected[source]['wrong_frame_id'] += 1
             return
-        sample, flags = to_input(fields, default_variance)
-        for flag in flags:
+        sample, flags = to_input(fields, default_variance, mounting)
+        for flag, _ in flags:
             self.flagged[source][flag] = self.flagged[source].get(flag, 0) + 1
         t = sec + nanosec * 1e-9
         if self.restart.jumped_back(source, t):

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from vdi_common.mounting import Mounting
 from vdi_estimator import make_estimator
 from vdi_estimator.imu_wire import ANGULAR_VELOCITY, ANGULAR_VELOCITY_COVARIANCE
 from vdi_estimator.imu_wire import LINEAR_ACCELERATION, LINEAR_ACCELERATION_COVARIANCE
@@ -32,20 +33,52 @@ def test_accel_input_keeps_readings_and_replaces_only_unknown_covariances():
     # REP-145: element 0 = -1, or all zero, means unknown.
     for unknown in ((-1.0, 0.0, 0.0), (0.0, 0.0, 0.0)):
         (_, variance), flags = accel_input(imu_fields(accel_diagonal=unknown), DEFAULT)
-        assert variance == (DEFAULT,) * 3 and flags == ['unknown_covariance']
+        assert variance == (DEFAULT,) * 3 and reasons(flags) == ['unknown_covariance']
     (reading, variance), flags = accel_input(
         imu_fields(accel=(math.nan, 0.0, 9.81), accel_diagonal=(1e-4, -1e-4, 1e-4)), DEFAULT)
     # Passed on as they are: the estimator answers INVALID with the reason.
     assert math.isnan(reading[0]) and variance[1] == -1e-4
-    assert flags == ['nonfinite_value', 'bad_covariance']
+    assert reasons(flags) == ['nonfinite_value', 'bad_covariance']
 
 
 def test_gyro_input_uses_the_pitch_axis():
-    assert gyro_input(imu_fields(rate=(0.5, 0.25, -0.5)), DEFAULT) == ((0.25, 2e-6), [])
-    assert gyro_input(imu_fields(rate_diagonal=(-1.0, 0.0, 0.0)), DEFAULT) == \
-        ((0.0, DEFAULT), ['unknown_covariance'])
-    assert gyro_input(imu_fields(rate=(0.0, math.inf, 0.0), rate_diagonal=(1.0, math.nan, 1.0)),
-                      DEFAULT)[1] == ['nonfinite_value', 'bad_covariance']
+    rates = (0.5, 0.25, -0.5)
+    assert gyro_input(imu_fields(rate=rates), DEFAULT) == \
+        ((0.25, 2e-6, (rates, (1e-6, 2e-6, 3e-6))), [])
+    (rate, variance, _), flags = gyro_input(imu_fields(rate_diagonal=(-1.0, 0.0, 0.0)), DEFAULT)
+    assert (rate, variance) == (0.0, DEFAULT) and reasons(flags) == ['unknown_covariance']
+    _, flags = gyro_input(
+        imu_fields(rate=(0.0, math.inf, 0.0), rate_diagonal=(1.0, math.nan, 1.0)), DEFAULT)
+    assert reasons(flags) == ['nonfinite_value', 'bad_covariance']
+
+
+def test_readings_and_covariances_are_rotated_into_the_body_frame():
+    rpy = (0.3, -0.7, 1.1)
+    # R = Rz(yaw) Ry(pitch) Rx(roll), written out here independently of vdi_common.mounting.
+    (cr, sr), (cp, sp), (cy, sy) = ((math.cos(a), math.sin(a)) for a in rpy)
+    r = (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+         @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+         @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
+    accel, rate = np.array([1.0, -2.0, 9.0]), np.array([0.1, 0.2, -0.3])
+    diagonal = np.array([1e-4, 2e-4, 3e-4])
+    body_variance = np.diag(r @ np.diag(diagonal) @ r.T)
+    (reading, variance), flags = accel_input(imu_fields(accel=accel, accel_diagonal=diagonal),
+                                             DEFAULT, Mounting(rpy))
+    np.testing.assert_allclose(reading, r @ accel, atol=1e-12)
+    np.testing.assert_allclose(variance, body_variance, rtol=1e-12)
+    (pitch_rate, pitch_variance, (rates, variances)), _ = gyro_input(
+        imu_fields(rate=rate, rate_diagonal=diagonal), DEFAULT, Mounting(rpy))
+    np.testing.assert_allclose(rates, r @ rate, atol=1e-12)
+    assert pitch_rate == pytest.approx((r @ rate)[1], abs=1e-12)
+    assert pitch_variance == pytest.approx(body_variance[1], rel=1e-12)
+    # An unknown covariance becomes the default on every axis, in any frame.
+    (_, variance), _ = accel_input(imu_fields(accel_diagonal=(-1.0, 0, 0)), DEFAULT,
+                                   Mounting(rpy))
+    assert variance == (DEFAULT,) * 3
+
+
+def reasons(flags):
+    return [reason for reason, _ in flags]
 
 
 @pytest.mark.parametrize('mode', ['closed_form', 'fused'])

@@ -74,7 +74,6 @@ refused, and so is a second request while one is running.
 from collections import Counter, deque
 from dataclasses import replace
 from functools import partial
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -97,21 +96,19 @@ from vdi_common.stamps import NANOSECONDS
 from vdi_estimator.applied_effort import EffortHistory, REJECT_MODE, REJECT_NON_FINITE
 from vdi_estimator.calibration import RestCalibration
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
-from vdi_estimator.imu_wire import ANGULAR_VELOCITY, ANGULAR_VELOCITY_COVARIANCE
-from vdi_estimator.imu_wire import imu_values, LINEAR_ACCELERATION
-from vdi_estimator.imu_wire import LINEAR_ACCELERATION_COVARIANCE, NotLittleEndianCdr
-from vdi_estimator.imu_wire import read_imu, unknown_covariance
+from vdi_estimator.imu_wire import imu_values, NotLittleEndianCdr, read_imu
 from vdi_estimator.inclination import INCLINATION_FIELDS
 from vdi_estimator.mounting_check import CHECKS, mounting_message, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_KEYS
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA, NO_ACTUATION, SYNC_KEYS
+from vdi_estimator.readings import accel_input, estimate_set, FLAG_REASONS, gyro_input
+from vdi_estimator.readings import RestartDetector
 from vdi_estimator.sync import DROP_REASONS, SOURCES
 from vdi_msgs.msg import EffortCommand, Inclination
 
 TOPICS = {'front': 'imu/front', 'rear': 'imu/rear', 'gyro': 'gyro'}
 STATUS_NAMES = {STATUS_OK: 'OK', STATUS_DEGRADED: 'DEGRADED', STATUS_INVALID: 'INVALID'}
 REJECT_REASONS = ('wrong_frame_id', 'future_stamp', 'malformed')
-FLAG_REASONS = ('nonfinite_value', 'bad_covariance', 'unknown_covariance')
 SILENT_AFTER = 1.0        # s of wall time without a message: the input is silent
 LOG_PERIOD = 5.0          # s between two logs of the same kind
 
@@ -126,7 +123,7 @@ class EstimatorNode(Node):
         values = self._table.declare(self)
         self._estimator = self._sync = self._estimator_args = self._sync_args = None
         self._mountings = self._monitor = self._monitor_args = None
-        self._actuation = self._efforts = None
+        self._actuation = self._efforts = self._restart = None
         self._pending = deque()       # sets waiting for the effort answering the previous one
         self._previous_stamp_ns = None
         self._effort_late = False     # a wait timed out: no waiting until the controller answers
@@ -143,9 +140,6 @@ class EstimatorNode(Node):
         # reason), ('status', status), 'published', 'problems' (drops and rejections).
         self._activity = Activity(self.get_logger(), LOG_PERIOD)
         self._last_arrival = {}
-        self._newest = dict.fromkeys(SOURCES, -math.inf)
-        self._jumped_back = set()
-        self._restarts = 0
         self._last_status = None
         self._last_message = ''
         self._clock_ns = 0
@@ -183,10 +177,12 @@ class EstimatorNode(Node):
     def _apply(self, values):
         """Take over the parameter values; rebuild the estimator and synchronizer if needed."""
         self._frame_ids = {source: values[f'{source}_frame_id'] for source in SOURCES}
-        self._accel_default = (values['accel_noise_variance'],) * 3
+        self._accel_default = values['accel_noise_variance']
         self._gyro_default = values['gyro_noise_variance']
         self._max_future_ns = int(values['max_future'] * 1e9)
-        self._max_future = values['max_future']
+        if self._restart is None:
+            self._restart = RestartDetector(values['max_future'])
+        self._restart.max_future = values['max_future']
         estimator_args = {key: values[key] for key in ESTIMATOR_KEYS}
         if estimator_args != self._estimator_args:
             self._drain(force=True)
@@ -233,53 +229,24 @@ class EstimatorNode(Node):
     # Inputs ---------------------------------------------------------------------------------
 
     def _on_accel(self, source, data):
-        sample = self._accept(source, data)
-        if sample is None:
-            return
-        stamp, values = sample
-        reading = values[LINEAR_ACCELERATION:LINEAR_ACCELERATION + 3]
-        if not math.isfinite(reading[0] + reading[1] + reading[2]):
-            self._flag(source, 'nonfinite_value', f'non-finite acceleration {reading}')
-        mounting = self._mountings[source]
-        covariance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9]
-        variance = covariance[0::4]
-        if unknown_covariance(variance):
-            self._activity.count(('flagged', source, 'unknown_covariance'))
-            variance = self._accel_default   # equal on every axis: any frame
-        elif not (min(variance) >= 0.0 and math.isfinite(sum(variance))):
-            self._flag(source, 'bad_covariance', f'invalid covariance diagonal {variance}')
-        elif not mounting.identity:
-            variance = mounting.covariance_to_body(covariance)[0::4]
-        if not mounting.identity:
-            reading = mounting.to_body(reading)
-        self._push(source, stamp, (reading, variance))
+        self._on_reading(source, data, accel_input, self._accel_default)
 
     def _on_gyro(self, source, data):
+        self._on_reading(source, data, gyro_input, self._gyro_default)
+
+    def _on_reading(self, source, data, to_input, default_variance):
         sample = self._accept(source, data)
         if sample is None:
             return
         stamp, values = sample
-        mounting = self._mountings[source]
-        rates = values[ANGULAR_VELOCITY:ANGULAR_VELOCITY + 3]
-        covariance = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9]
-        diagonal = covariance[0::4]
-        known = not unknown_covariance(diagonal)
-        if not mounting.identity:
-            rates = mounting.to_body(rates)
-            if known and min(diagonal) >= 0.0 and math.isfinite(sum(diagonal)):
-                diagonal = mounting.covariance_to_body(covariance)[0::4]
-        rate = rates[1]
-        if not math.isfinite(rate):
-            self._flag(source, 'nonfinite_value', f'non-finite pitch rate {rate}')
-        variance = diagonal[1]
-        if not known:
-            self._activity.count(('flagged', source, 'unknown_covariance'))
-            variance = self._gyro_default
-            diagonal = (variance,) * 3
-        elif not (variance >= 0.0 and math.isfinite(variance)):
-            self._flag(source, 'bad_covariance', f'invalid pitch rate variance {variance}')
-        # The estimators take (rate, variance); the monitor the whole body-frame rate.
-        self._push(source, stamp, (rate, variance, (rates, diagonal)))
+        reading, flags = to_input(values, default_variance, self._mountings[source])
+        for reason, detail in flags:
+            if reason == 'unknown_covariance':   # normal for many drivers: counted only
+                self._activity.count(('flagged', source, reason))
+            else:
+                self._activity.count_and_warn(('flagged', source, reason),
+                                              f'{TOPICS[source]}: {detail}, the set is INVALID')
+        self._push(source, stamp, reading)
 
     def _accept(self, source, data):
         """Return ((sec, nanosec), values) of a serialized Imu if it is acceptable, else None."""
@@ -319,24 +286,9 @@ class EstimatorNode(Node):
         self._activity.count_and_warn(('rejected', source, reason),
                                       f'{TOPICS[source]}: rejected, {detail}')
 
-    def _flag(self, source, reason, detail):
-        self._activity.count_and_warn(('flagged', source, reason),
-                                      f'{TOPICS[source]}: {detail}, the set is INVALID')
-
     def _push(self, source, stamp, data):
         t = stamp[0] + stamp[1] * 1e-9
-        self._detect_restart(source, t)
-        self._pending.extend(self._sync.push(source, t, (stamp, data)))
-        self._drain()
-
-    def _detect_restart(self, source, t):
-        """Start afresh once both accelerometers jumped back by more than max_future."""
-        if t >= self._newest[source] - self._max_future:
-            self._newest[source] = max(self._newest[source], t)
-            self._jumped_back.discard(source)
-            return
-        self._jumped_back.add(source)
-        if source != 'gyro' and {'front', 'rear'} <= self._jumped_back:
+        if self._restart.jumped_back(source, t):
             self.get_logger().warning(
                 f'sample stamps jumped back to {t:.3f} s: restarting the synchronizer and '
                 'the estimator')
@@ -347,10 +299,8 @@ class EstimatorNode(Node):
             if self._efforts is not None:
                 self._efforts.reset()
             self._previous_stamp_ns = None
-            self._newest = dict.fromkeys(SOURCES, -math.inf)
-            self._newest[source] = t
-            self._jumped_back.clear()
-            self._restarts += 1
+        self._pending.extend(self._sync.push(source, t, (stamp, data)))
+        self._drain()
 
     def _on_effort(self, msg):
         if self._efforts is None:
@@ -402,20 +352,11 @@ class EstimatorNode(Node):
     def _publish(self, sample_set):
         (sec, nanosec), (front, front_variance) = sample_set.front
         rear, rear_variance = sample_set.rear[1]
-        if sample_set.gyro_valid:
-            rate, rate_variance, body_rates = sample_set.gyro[1]
-        else:
-            rate = rate_variance = body_rates = None
-        # Equal variances everywhere (the usual case) take the estimator's scalar fast path.
-        if front_variance == rear_variance and front_variance.count(front_variance[0]) == 3:
-            accel_variance = front_variance[0]
-        else:
-            accel_variance = (front_variance, rear_variance)
+        body_rates = sample_set.gyro[1][2] if sample_set.gyro_valid else None
         stamp_ns = sec * NANOSECONDS + nanosec
         effort = None if self._efforts is None else self._efforts.held_before(stamp_ns)
         self._previous_stamp_ns = stamp_ns
-        estimate = self._estimator.update(sample_set.stamp, front, rear, rate, accel_variance,
-                                          rate_variance, sample_set.gyro_valid, effort)
+        estimate = estimate_set(self._estimator, sample_set, effort)
         estimate = self._check_mounting(sample_set.stamp, front, front_variance, rear,
                                         rear_variance, body_rates, estimate)
         msg = self._message
@@ -531,7 +472,7 @@ class EstimatorNode(Node):
         for status, name in STATUS_NAMES.items():
             values[f'sets {name}'] = counts['status', status]
         values['sets without gyro'] = self._sync.emitted_without_gyro
-        values['clock restarts'] = self._restarts
+        values['clock restarts'] = self._restart.restarts
         values['actuation'] = self._actuation
         values['efforts received'] = counts['efforts_received']
         for reason in (REJECT_MODE, REJECT_NON_FINITE):

@@ -3,9 +3,10 @@ From an Imu's fields to the estimator's inputs, and from a synchronized set to a
 
 What the estimator node does with each reading, without ROS, so that the node and the offline
 tools (vdi_analysis reprocess) do exactly the same. `accel_input` and `gyro_input` take the 37
-float64 fields of an Imu (`imu_wire.read_imu`): the reading as it is (a non-finite value reaches
-the estimator, which publishes INVALID), the covariance diagonal, replaced by the default on
-each axis when it is marked unknown (REP-145), and the flags the node counts. Their data is what
+float64 fields of an Imu (`imu_wire.read_imu`) and the sensor's mounting: the reading rotated
+into vdi_body (a non-finite value reaches the estimator, which publishes INVALID), the rotated
+covariance diagonal, replaced by the default on each axis when it is marked unknown (REP-145),
+and the flags the node counts and warns about. Their data is what
 the node pushes into the synchronizer; `estimate_set` runs the estimator on the set it completes.
 `RestartDetector` is the node's rule for time jumping back (a restarted simulator, a looped bag).
 """
@@ -14,55 +15,81 @@ import math
 
 import numpy as np
 
+from vdi_common.mounting import Mounting
 from vdi_estimator.imu_wire import ANGULAR_VELOCITY, ANGULAR_VELOCITY_COVARIANCE
 from vdi_estimator.imu_wire import LINEAR_ACCELERATION, LINEAR_ACCELERATION_COVARIANCE
 from vdi_estimator.imu_wire import unknown_covariance
 
 FLAG_REASONS = ('nonfinite_value', 'bad_covariance', 'unknown_covariance')
+IDENTITY = Mounting()
 
 
-def accel_input(values, default_variance):
-    """Return ((reading, variance diagonal), flags) of an accelerometer's Imu fields."""
+def accel_input(values, default_variance, mounting=IDENTITY):
+    """
+    Return ((reading, variance diagonal) in vdi_body, flags) of an accelerometer's Imu fields.
+
+    flags: (reason, detail) of each FLAG_REASONS that applies. The reading and its covariance
+    are rotated into vdi_body by mounting (a vdi_common.mounting.Mounting); a default variance
+    is the same on every axis, so it needs no rotation.
+    """
     flags = []
     reading = values[LINEAR_ACCELERATION:LINEAR_ACCELERATION + 3]
     if not math.isfinite(reading[0] + reading[1] + reading[2]):
-        flags.append('nonfinite_value')
-    variance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9:4]
+        flags.append(('nonfinite_value', f'non-finite acceleration {reading}'))
+    covariance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9]
+    variance = covariance[0::4]
     if unknown_covariance(variance):
-        flags.append('unknown_covariance')
+        flags.append(('unknown_covariance', 'covariance unknown'))
         variance = (default_variance,) * 3
     elif not (min(variance) >= 0.0 and math.isfinite(sum(variance))):
-        flags.append('bad_covariance')
+        flags.append(('bad_covariance', f'invalid covariance diagonal {variance}'))
+    elif not mounting.identity:
+        variance = mounting.covariance_to_body(covariance)[0::4]
+    if not mounting.identity:
+        reading = mounting.to_body(reading)
     return (reading, variance), flags
 
 
-def gyro_input(values, default_variance):
-    """Return ((pitch rate, its variance), flags) of the gyro's Imu fields (y axis only)."""
+def gyro_input(values, default_variance, mounting=IDENTITY):
+    """
+    Return ((pitch rate, its variance, (body rates, their variances)), flags) of a gyro's Imu.
+
+    The rates are rotated into vdi_body by mounting; the pitch rate is the y component. The
+    estimators take the first two; the mounting check all three rates. flags as accel_input's.
+    """
     flags = []
-    rate = values[ANGULAR_VELOCITY + 1]
+    rates = values[ANGULAR_VELOCITY:ANGULAR_VELOCITY + 3]
+    covariance = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9]
+    diagonal = covariance[0::4]
+    known = not unknown_covariance(diagonal)
+    if not mounting.identity:
+        rates = mounting.to_body(rates)
+        if known and min(diagonal) >= 0.0 and math.isfinite(sum(diagonal)):
+            diagonal = mounting.covariance_to_body(covariance)[0::4]
+    rate = rates[1]
     if not math.isfinite(rate):
-        flags.append('nonfinite_value')
-    diagonal = values[ANGULAR_VELOCITY_COVARIANCE:ANGULAR_VELOCITY_COVARIANCE + 9:4]
+        flags.append(('nonfinite_value', f'non-finite pitch rate {rate}'))
     variance = diagonal[1]
-    if unknown_covariance(diagonal):
-        flags.append('unknown_covariance')
+    if not known:
+        flags.append(('unknown_covariance', 'covariance unknown'))
         variance = default_variance
+        diagonal = (variance,) * 3
     elif not (variance >= 0.0 and math.isfinite(variance)):
-        flags.append('bad_covariance')
-    return (rate, variance), flags
+        flags.append(('bad_covariance', f'invalid pitch rate variance {variance}'))
+    return (rate, variance, (rates, diagonal)), flags
 
 
-def estimate_set(estimator, sample_set):
+def estimate_set(estimator, sample_set, applied_effort=None):
     """
     Return the estimator's Estimate of a sync.SampleSet.
 
     Each source's data in the set is (stamp, input) with input as accel_input / gyro_input
-    give it; a set without a valid gyro passes no rate.
+    give it; a set without a valid gyro passes no rate. applied_effort: see the estimators.
     """
     front, front_variance = sample_set.front[1]
     rear, rear_variance = sample_set.rear[1]
     if sample_set.gyro_valid:
-        rate, rate_variance = sample_set.gyro[1]
+        rate, rate_variance = sample_set.gyro[1][:2]
     else:
         rate = rate_variance = None
     # Equal variances everywhere (the usual case) take the estimator's scalar fast path.
@@ -71,7 +98,7 @@ def estimate_set(estimator, sample_set):
     else:
         accel_variance = (front_variance, rear_variance)
     return estimator.update(sample_set.stamp, front, rear, rate, accel_variance, rate_variance,
-                            sample_set.gyro_valid)
+                            sample_set.gyro_valid, applied_effort)
 
 
 class RestartDetector:
@@ -117,7 +144,7 @@ def estimate_sets(estimator, sample_sets):
         front[i], accel_variance[i, 0] = sample_set.front[1]
         rear[i], accel_variance[i, 1] = sample_set.rear[1]
         if sample_set.gyro_valid:
-            rate[i], rate_variance[i] = sample_set.gyro[1]
+            rate[i], rate_variance[i] = sample_set.gyro[1][:2]
             valid[i] = True
     stamps = np.array([sample_set.stamp for sample_set in sample_sets])
     return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid)
