@@ -9,9 +9,10 @@ the node would: the defaults, then each --params-file as rcl applies it to the n
 NS/vdi_estimator, then -p (YAML values), then --mode. The bag's NS/imu/front, NS/imu/rear and
 NS/gyro (sensor_msgs/Imu) are read in the bag's order as raw CDR (`imu_wire.read_imu`) and go
 through what the node does with them: the frame_id check, `vdi_estimator.readings` (the
-rotation of each sensor's `*_rotation` into vdi_body, covariance defaults, flags), `sync.StampSynchronizer` from `build_synchronizer`, the restart when time
-jumps back, the estimator from `build_estimator`. The completed sets are estimated in chunks
-with the estimator's batch, which gives the results of one update per set. What the node checks
+rotation by each sensor's `*_rotation` into vdi_body, covariance defaults, flags),
+`sync.StampSynchronizer` from `build_synchronizer`, the restart when time jumps back, the
+estimator from `build_estimator`. The completed sets are estimated in chunks with the
+estimator's batch, which gives the results of one update per set. What the node checks
 against its own clock (a stamp max_future ahead of it) has no counterpart offline, nor has its
 mounting consistency monitor (which only adds DEGRADED to sets it finds inconsistent).
 
