@@ -14,7 +14,9 @@ rotation by each sensor's `*_rotation` into vdi_body, covariance defaults, flags
 estimator from `build_estimator`. The completed sets are estimated in chunks with the
 estimator's batch, which gives the results of one update per set. What the node checks
 against its own clock (a stamp max_future ahead of it) has no counterpart offline, nor has its
-mounting consistency monitor (which only adds DEGRADED to sets it finds inconsistent).
+mounting consistency monitor (which only adds DEGRADED to sets it finds inconsistent). The
+commands on NS/effort of the estimator's `actuation`, when the bag has them, give each set the
+effort held before it, as the node takes it in a lockstep loop.
 
 OUT is a new bag with NS/inclination (vdi_msgs/Inclination, stamped with the front stamp, frame
 body_frame_id, as the node publishes it; bag time: that of the message that completed the set)
@@ -27,6 +29,7 @@ dropped and rejected samples, the theta error against the truth, and the speed.
 
 import argparse
 import csv
+import math
 from pathlib import Path
 import sys
 import time
@@ -35,21 +38,24 @@ from typing import NamedTuple
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError
 from tqdm import tqdm
-from vdi_analysis.bag import BagWriter, make_typestore
+from vdi_analysis.bag import BagWriter, make_typestore, register_type
 from vdi_analysis.inclination_cdr import serialize_inclination, VALUE_FIELDS
 from vdi_analysis.parameter_files import node_parameters
+from vdi_common.actuation import mode_code
 from vdi_common.mounting import Mounting
 from vdi_common.schema import ParameterError
 from vdi_common.stamps import NANOSECONDS
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from vdi_estimator.imu_wire import imu_values, NotLittleEndianCdr, read_imu
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_SCHEMA
+from vdi_estimator.parameters import NO_ACTUATION
 from vdi_estimator.readings import accel_input, estimate_sets, gyro_input, RestartDetector
 from vdi_estimator.sync import SOURCES
 import yaml
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 TRUTH_TYPE = 'vdi_msgs/msg/PendulumState'
+EFFORT_TYPE = 'vdi_msgs/msg/EffortCommand'
 INCLINATION_TYPE = 'vdi_msgs/msg/Inclination'
 TOPICS = {'front': 'imu/front', 'rear': 'imu/rear', 'gyro': 'gyro'}
 STATUS_NAMES = {STATUS_OK: 'OK', STATUS_DEGRADED: 'DEGRADED', STATUS_INVALID: 'INVALID'}
@@ -79,9 +85,16 @@ class Reprocessor:
     results of one update per set; each result goes to sink(timestamp, Row) in set order.
     """
 
-    def __init__(self, values, sink):
-        """Build the estimator and synchronizer of resolved estimator parameter values."""
+    def __init__(self, values, sink, efforts=None):
+        """
+        Build the estimator and synchronizer of resolved estimator parameter values.
+
+        efforts: (stamps ns increasing, efforts) of the commands of the estimator's actuation,
+        or None: each set gets the newest one stamped before it (zero before the first), as
+        the node gives it in a lockstep loop.
+        """
         self.values = values
+        self._efforts = efforts
         self.estimator = build_estimator(values)
         self.synchronizer = build_synchronizer(values)
         self.restart = RestartDetector(values['max_future'])
@@ -130,7 +143,14 @@ class Reprocessor:
         if not self._pending:
             return
         sets = [sample_set for _, sample_set in self._pending]
-        results = estimate_sets(self.estimator, sets)
+        applied = None
+        if self._efforts is not None:
+            stamps, efforts = self._efforts
+            set_stamps = [sec * NANOSECONDS + nanosec
+                          for (sec, nanosec), _ in (s.front for s in sets)]
+            before = np.searchsorted(stamps, set_stamps, side='left') - 1
+            applied = np.where(before >= 0, efforts[np.maximum(before, 0)], 0.0)
+        results = estimate_sets(self.estimator, sets, applied)
         values = np.column_stack([results[name] for name in VALUE_FIELDS]).tolist()
         for (timestamp, sample_set), status, message, row in zip(
                 self._pending, results['status'].tolist(), results['message'], values):
@@ -157,6 +177,29 @@ def sensor_connections(reader, namespace):
             raise BagInputError(f'{topic} is {matches[0].msgtype}, not {IMU_TYPE}')
         found[source] = matches[0]
     return found
+
+
+def read_efforts(reader, namespace, actuation):
+    """
+    Return (stamps ns, efforts) of the bag's commands on namespace/effort of actuation.
+
+    None when the estimator ignores efforts (actuation 'none') or the bag has none.
+    """
+    connections = [c for c in reader.connections
+                   if c.topic == f'{namespace}/effort' and c.msgtype == EFFORT_TYPE]
+    if actuation == NO_ACTUATION or not connections:
+        return None
+    typestore = make_typestore()
+    register_type(typestore, EFFORT_TYPE)
+    commands = {}
+    mode = mode_code(actuation)
+    for _, _, data in reader.messages(connections=connections):
+        message = typestore.deserialize_cdr(data, EFFORT_TYPE)
+        if message.mode == mode and math.isfinite(message.effort):
+            stamp = message.header.stamp
+            commands[stamp.sec * NANOSECONDS + stamp.nanosec] = message.effort
+    stamps = sorted(commands)
+    return np.array(stamps, dtype=np.int64), np.array([commands[s] for s in stamps])
 
 
 def reprocess(bag, output, values, namespace='/vdi', csv_path=None, progress=None):
@@ -193,7 +236,8 @@ def reprocess(bag, output, values, namespace='/vdi', csv_path=None, progress=Non
                     row.values))
                 rows.append(row)
 
-            processor = Reprocessor(values, write)
+            processor = Reprocessor(values, write,
+                                    read_efforts(reader, namespace, values['actuation']))
             # The speed is that of the loop: reading the bag's index and the type store are
             # a fixed cost of about a second.
             started, cpu_started = time.perf_counter(), time.process_time()

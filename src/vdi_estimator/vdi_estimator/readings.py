@@ -126,9 +126,11 @@ class RestartDetector:
         return True
 
 
-def estimate_sets(estimator, sample_sets):
+def estimate_sets(estimator, sample_sets, applied_effort=None):
     """
     Return the estimator's batch results (dict of arrays keyed like Estimate) of SampleSets.
+
+    applied_effort: None or one effort per set (see the estimators).
 
     The batch counterpart of estimate_set for offline use: the estimators' batch gives the
     results of one update per set, in order, with the state carried over.
@@ -147,4 +149,5 @@ def estimate_sets(estimator, sample_sets):
             rate[i], rate_variance[i] = sample_set.gyro[1][:2]
             valid[i] = True
     stamps = np.array([sample_set.stamp for sample_set in sample_sets])
-    return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid)
+    return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid,
+                           applied_effort)
