@@ -236,12 +236,19 @@ def test_efforts_equal_the_pure_controller_with_the_inclination_stamps(
     for msg in sequence:
         output = pure.update(seconds(msg.header.stamp), estimate_of(msg))
         if msg.status == Inclination.STATUS_INVALID:
+            # Answered with the effort last sent, on effort only: a lockstep sim steps on.
+            sent = len(rig.efforts)
             rig.send(msg)
+            rig.spin_until(lambda: len(rig.efforts) > sent, 'the answer to INVALID')
+            assert rig.efforts[-1].header.stamp == msg.header.stamp
+            assert rig.efforts[-1].effort == rig.efforts[-2].effort
+            answered.append(msg.header.stamp)
             continue
         effort, state = rig.answer(msg)
         assert_answer_equals(effort, state, output, 0 if mode == 'torque' else 1)
         answered.append(msg.header.stamp)
     assert [effort.header.stamp for effort in rig.efforts] == answered
+    assert len(rig.states) == len(answered) - 1
     assert any(state.saturated for state in rig.states) == ('effort_limit' in overrides)
     assert rig.node._activity.counts['invalid'] == 1
 
@@ -256,7 +263,8 @@ def test_invalid_inclination_changes_no_effort_and_the_stale_timer_runs(make_rig
     rig.spin_until(lambda: rig.node._activity.counts['invalid'] == 1,
                    'the INVALID inclination counted')
     rig.spin_for(0.1)
-    assert len(rig.efforts) == 1 and len(rig.states) == 1
+    # The same effort again, stamped with the INVALID sample; no state for it.
+    assert [e.effort for e in rig.efforts] == [effort.effort] * 2 and len(rig.states) == 1
     # A stream of INVALID inclinations is no input: STALE_INPUT follows.
     t = T0 + 2 * DT
     deadline = time.monotonic() + WAIT
@@ -265,7 +273,10 @@ def test_invalid_inclination_changes_no_effort_and_the_stale_timer_runs(make_rig
         rig.send(inclination(t, status=Inclination.STATUS_INVALID, message='free fall'))
         t += DT
         rig.spin_for(0.05)
-    assert [e.effort for e in rig.efforts[1:]] == [0.0]
+    # The last effort answered each INVALID one until the input went stale: then 0.
+    first_zero = next(k for k, e in enumerate(rig.efforts) if e.effort == 0.0)
+    assert all(e.effort == effort.effort for e in rig.efforts[:first_zero])
+    assert rig.efforts[first_zero].effort == 0.0
 
     def stale_reports():
         return [{v.key: v.value for v in d.status[0].values} for d in rig.diagnostics
@@ -288,7 +299,9 @@ def test_unusable_fields_are_not_acted_on(make_rig):
     rig.spin_until(lambda: rig.node._activity.counts['unusable'] == 1,
                    'the unusable inclination counted')
     rig.spin_for(0.1)
-    assert len(rig.efforts) == 1
+    # Answered with the effort last sent, no state: the law did not run.
+    assert len(rig.efforts) == 2 and rig.efforts[1].effort == rig.efforts[0].effort
+    assert len(rig.states) == 1
     _, state = rig.answer(inclination(T0 + 2 * DT, theta=0.1, phi=0.1))
     assert state.status == ControllerState.STATUS_ACTIVE
 

@@ -14,10 +14,11 @@ Statuses (vdi_msgs/ControllerState):
   input_timeout / 10 s, so it follows /clock with use_sim_time): effort 0 at once, stamped now.
 * FALLEN: |theta| (torque mode) or |beta| (acceleration mode) beyond max_inclination: effort 0
   on every inclination, latched until controller/reset.
-INVALID inclinations are never acted on: nothing is published for them, the effort last sent
-stays, they are counted and warned about, and the adaptation does not integrate across them.
-The same holds for an inclination whose fields the law needs are not finite (beta is NaN when
-the DEA tilt is unknown). DEGRADED inclinations are acted on. In controller/state, error and
+INVALID inclinations are never acted on: the effort last sent stays, and is sent again stamped
+with theirs (only on `effort`: a lockstep sim waiting for the answer steps on at once), they
+are counted and warned about, and the adaptation does not integrate across them. The same holds
+for an inclination whose fields the law needs are not finite (beta is NaN when the DEA tilt is
+unknown). A run of them is no input: STALE_INPUT follows after input_timeout. DEGRADED inclinations are acted on. In controller/state, error and
 filtered_error are NaN whenever the law was not evaluated.
 
 Parameters: the contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min,
@@ -133,6 +134,7 @@ class ControllerNode(Node):
         if msg.status not in USABLE_INPUT:
             self._controller.update(t, None)    # no adaptation step across the gap
             self._reject('invalid', f'INVALID inclination ignored: {msg.status_message}')
+            self._answer_unchanged(stamp)
             return
         if self._fallen or not self._table.values['enabled']:
             self._input_received()
@@ -141,6 +143,7 @@ class ControllerNode(Node):
         output = self._controller.update(t, INCLINATION_FIELDS.from_message(msg))
         if output.status == STATUS_HOLD:
             self._reject('unusable', f'inclination ignored: {output.message}')
+            self._answer_unchanged(stamp)
             return
         self._input_received()
         if output.status == STATUS_FALLEN:
@@ -209,6 +212,13 @@ class ControllerNode(Node):
         state.header.stamp = stamp
         state.mode = self._mode_code
         self._state_publisher.publish(state)
+
+    def _answer_unchanged(self, stamp):
+        """Send the effort last sent again (0 before any), stamped as the sample it answers."""
+        command = self._command
+        command.header.stamp = stamp
+        command.mode = self._mode_code
+        self._effort_publisher.publish(command)
 
     def _zero_effort(self, status):
         """Return the output of a sample the law was not evaluated on: effort 0, no error."""
