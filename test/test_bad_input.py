@@ -196,8 +196,14 @@ def test_controller_acts_only_on_usable_inclinations(processes, probe):
     diagnostics = probe.record('/diagnostics', DiagnosticArray)
     publisher = probe.publisher('/vdi/inclination', Inclination)
 
+    def stamp_ns(message):
+        return message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+
     def answered():
-        return {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in effort}
+        return {stamp_ns(m) for _, m in effort}
+
+    def acted_on():
+        return {stamp_ns(m) for _, m in state}
 
     def ignored():
         # How many inclinations the controller counted as not acted on (its /diagnostics).
@@ -225,10 +231,15 @@ def test_controller_acts_only_on_usable_inclinations(processes, probe):
         follower = stamp + 10**6
         publisher.publish(inclination_message(follower))
         # The controller takes them in order: once the good one is answered and the bad one
-        # counted as ignored, the bad one was taken and not answered.
-        assert probe.wait_until(lambda: follower in answered() and ignored() == count,
+        # counted as ignored, the bad one was taken and not acted on: answered with the effort
+        # sent before it (a lockstep sim steps on), without a controller state.
+        assert probe.wait_until(lambda: follower in acted_on() and ignored() == count,
                                 timeout=5.0), (bad, ignored())
-        assert stamp not in answered(), bad
+        assert stamp not in acted_on(), bad
+        replies = [m.effort for _, m in effort]
+        stamps = [stamp_ns(m) for _, m in effort]
+        assert stamp in answered() and replies[stamps.index(stamp)] == \
+            replies[stamps.index(stamp) - 1], bad
     send(5, theta=2.0)                       # far beyond max_inclination: FALLEN
     assert probe.wait_until(
         lambda: state[-1][1].status == ControllerState.STATUS_FALLEN, timeout=5.0)
