@@ -1,14 +1,16 @@
 """
 The torque demo through ROS balances the body and matches the pure harness.
 
-Runs `demo` for one initial angle (a bag of the ROS loop in lockstep), then judges the bag
-against its own ground truth and against an independent harness run of the same scenario.
+Runs `demo` for one initial angle (a bag of the ROS loop in lockstep), with the nodes in their
+own processes and composed in one, then judges the bag against its own ground truth and against
+an independent harness run of the same scenario.
 """
 
 import math
 import subprocess
 
 import numpy as np
+import pytest
 from suite import ROOT
 from vdi_analysis.runs import load_run, summarize
 from vdi_bringup.reference import scenario_from_system
@@ -19,10 +21,12 @@ from vdi_controller.harness import run_closed_loop
 ANGLE_DEG, DURATION = 10.0, 6.0
 
 
-def test_torque_demo_balances_and_matches_the_harness(ros_env, tmp_path):
+@pytest.mark.parametrize('layout', ['separate', 'composed'])
+def test_torque_demo_balances_and_matches_the_harness(ros_env, tmp_path, layout):
     result = subprocess.run(
         [str(executable_path('vdi_bringup', 'demo')), 'torque', '--angles', str(ANGLE_DEG),
-         '--duration', str(DURATION), '-o', str(tmp_path)],
+         '--duration', str(DURATION), '-o', str(tmp_path),
+         *(['--composed'] if layout == 'composed' else [])],
         env=ros_env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     truth = load_run(tmp_path / f'{ANGLE_DEG:g}deg')['truth']

@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'bringup = vdi_bringup.bringup:main',
+            'container = vdi_bringup.container:main',
             'record = vdi_bringup.record:main',
             'play = vdi_bringup.play:main',
             'echo = vdi_bringup.echo:main',

@@ -22,5 +22,9 @@ setup(
             'controller_node = vdi_controller.controller_node:main',
             'sweep = vdi_controller.sweep:main',
         ],
+        # The node class, for bringup --composed (vdi_bringup.container).
+        'vdi_components': [
+            'controller_node = vdi_controller.controller_node:ControllerNode',
+        ],
     },
 )

@@ -21,5 +21,9 @@ setup(
         'console_scripts': [
             'estimator_node = vdi_estimator.estimator_node:main',
         ],
+        # The node class, for bringup --composed (vdi_bringup.container).
+        'vdi_components': [
+            'estimator_node = vdi_estimator.estimator_node:EstimatorNode',
+        ],
     },
 )

@@ -22,5 +22,9 @@ setup(
         'console_scripts': [
             'sim_node = vdi_sim.sim_node:main',
         ],
+        # The node class, for bringup --composed (vdi_bringup.container).
+        'vdi_components': [
+            'sim_node = vdi_sim.sim_node:SimNode',
+        ],
     },
 )

@@ -174,13 +174,17 @@ def get_parameters(env, node_name, names, timeout=30.0):
         context.try_shutdown()
 
 
-@pytest.mark.parametrize('mode', ['torque', 'acceleration'])
-def test_demo_system_comes_up_with_its_parameters_and_stops(processes, ros_env, mode):
+@pytest.mark.parametrize('mode, layout', [('torque', 'separate'), ('acceleration', 'separate'),
+                                          ('torque', 'composed')])
+def test_demo_system_comes_up_with_its_parameters_and_stops(processes, ros_env, mode, layout):
     bringup = processes([tool('bringup'), str(CONFIG / f'{mode}_demo.yaml'),
-                         '-p', 'vdi_sim:initial_beta:=0.05'], 'bringup')
+                         '-p', 'vdi_sim:initial_beta:=0.05',
+                         *(['--composed'] if layout == 'composed' else [])], 'bringup')
     bringup.wait_for_output('all 3 nodes up', timeout=UP_TIMEOUT)
     started = pids(bringup, processes)
-    assert set(started) == {'vdi_sim', 'vdi_estimator', 'vdi_controller'}
+    # Composed: one process, with every node's own name, namespace and parameters.
+    assert set(started) == ({'container'} if layout == 'composed' else
+                            {'vdi_sim', 'vdi_estimator', 'vdi_controller'})
     # The mappings win over config/vdi.yaml's /**/vdi_sim section, the paper file applies.
     assert get_parameters(ros_env, '/vdi/vdi_sim', [
         'lockstep', 'real_time_factor', 'publish_clock', 'actuation', 'initial_beta',
@@ -189,8 +193,8 @@ def test_demo_system_comes_up_with_its_parameters_and_stops(processes, ros_env, 
         'initial_beta': 0.05, 'use_sim_time': False}
     assert get_parameters(ros_env, '/vdi/vdi_controller', ['mode', 'use_sim_time']) == \
         {'mode': mode, 'use_sim_time': True}
-    assert get_parameters(ros_env, '/vdi/vdi_estimator', ['use_sim_time']) == \
-        {'use_sim_time': True}
+    assert get_parameters(ros_env, '/vdi/vdi_estimator', ['use_sim_time', 'actuation']) == \
+        {'use_sim_time': True, 'actuation': mode}
     assert stop_within_limit(bringup) == 0
     assert 'exited with' not in bringup.output, bringup.output
     assert not any(running(pid) for name in started for pid in started[name])

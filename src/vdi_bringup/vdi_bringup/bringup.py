@@ -2,13 +2,19 @@
 Start the nodes of a system file, supervise them, stop them all cleanly (`ros2 launch` stand-in).
 
 usage: bringup SYSTEM.yaml [--namespace NS] [-p NODE:NAME:=VALUE ...] [--startup-timeout S]
-                           [--dry-run]
+                           [--composed] [--dry-run]
 
 The system file format is in vdi_bringup.system. Each node is its own process, found like
 `ros2 run` finds it and started in its own process group with
 ``--ros-args -r __node:=NAME [-r __ns:=NS] --params-file F ... --params-file OVERRIDES``, where
 OVERRIDES is a generated file of the node's parameter mappings (removed at the end); its output
 (stdout and stderr) is printed line by line as ``[NAME] line``, bringup's own as ``[bringup]``.
+
+Composed (``--composed``, or ``composed: true`` under ``system:``): one process,
+``container SPEC.json`` (vdi_bringup.container), runs every node on one executor with exactly
+the ROS arguments its own process would get; it is supervised as one (up when every node is in
+the graph; its exit is every node's). One process saves the inter-process hops and wake-ups of
+each sample; a crash of one node takes the others down with it.
 
 Up: a node is up when its process runs and, unless wait_for_graph is false, its name is in the
 ROS graph; "all N nodes up" is printed when every node is (again after a restart). A node not
@@ -29,6 +35,7 @@ From Python (the demo): ``with Supervisor(load_system(path)) as nodes: nodes.wai
 import argparse
 import ctypes
 from dataclasses import replace
+import json
 import os
 from pathlib import Path
 import shlex
@@ -42,7 +49,8 @@ import threading
 import time
 
 from vdi_bringup.system import (find_program, load_system, localhost_default, node_command,
-                                node_environment, overrides_document, SystemFileError)
+                                node_environment, NodeSpec, overrides_document,
+                                SystemFileError)
 import yaml
 
 POLL_PERIOD = 0.05
@@ -51,6 +59,7 @@ SIGTERM_TIMEOUT = 1.5
 SIGKILL_TIMEOUT = 0.5
 OUTPUT_DRAIN_TIMEOUT = 0.5
 PR_SET_PDEATHSIG = 1
+CONTAINER = 'container'   # the executable of vdi_bringup that hosts composed nodes
 
 
 def _parent_death_signal():
@@ -79,12 +88,17 @@ def _nodes_text(count):
 
 
 class _Node:
-    """The process of one NodeSpec and its supervision state."""
+    """
+    One process and its supervision state: a node's, or the container of composed nodes.
 
-    def __init__(self, spec, program, env, overrides_file):
+    members: the NodeSpecs whose nodes the process runs (spec alone for a node of its own).
+    """
+
+    def __init__(self, spec, command, env, members=None):
         self.spec = spec
-        self.command = node_command(spec, program, overrides_file)
+        self.command = command
         self.env = env
+        self.members = (spec,) if members is None else tuple(members)
         self.process = None
         self.output_thread = None
         self.state = 'new'        # then starting, up, respawning, exited
@@ -113,17 +127,43 @@ class Supervisor:
         programs = [find_program(spec) for spec in system.nodes]
         # The nodes' parameter mappings, as files given last (see system.overrides_document).
         self.overrides_dir = Path(tempfile.mkdtemp(prefix='vdi_bringup_'))
-        self._nodes = []
+        commands = []
         for spec, program in zip(system.nodes, programs):
             overrides_file = self.overrides_dir / f'{spec.name}.yaml'
             if spec.parameter_overrides:
                 overrides_file.write_text(yaml.safe_dump(overrides_document(spec),
                                                          sort_keys=False))
-            self._nodes.append(_Node(spec, program, node_environment(system, spec),
-                                     overrides_file))
+            commands.append(node_command(spec, program, overrides_file))
+        if system.composed:
+            self._nodes = [self._container(system, commands)]
+        else:
+            self._nodes = [_Node(spec, command, node_environment(system, spec))
+                           for spec, command in zip(system.nodes, commands)]
         self._preexec = _parent_death_signal()
         self._graph_node = None
         self._all_up = False
+
+    def _container(self, system, commands):
+        """Return the one process that runs every node of a composed system."""
+        envs = [node_environment(system, spec) for spec in system.nodes]
+        for spec, env in zip(system.nodes, envs):
+            if spec.package is None or spec.arguments:
+                raise SystemFileError(f"node '{spec.name}': a composed node needs a package and "
+                                      'no program arguments (only ROS arguments)')
+            if env != envs[0]:
+                raise SystemFileError(f"node '{spec.name}': composed nodes share one process, so "
+                                      'they need the same environment (env)')
+        entries = [{'package': spec.package, 'executable': spec.executable, 'name': spec.name,
+                    'arguments': command[1:]}   # from --ros-args on
+                   for spec, command in zip(system.nodes, commands)]
+        spec_file = self.overrides_dir / 'composed.json'
+        spec_file.write_text(json.dumps(entries, indent=2))
+        program = find_program(NodeSpec(name=CONTAINER, executable=CONTAINER,
+                                        package='vdi_bringup'))
+        container = NodeSpec(name=CONTAINER, executable=str(program),
+                             required=any(spec.required for spec in system.nodes),
+                             wait_for_graph=any(spec.wait_for_graph for spec in system.nodes))
+        return _Node(container, [str(program), str(spec_file)], envs[0], system.nodes)
 
     def __enter__(self):
         """Start the nodes."""
@@ -138,6 +178,10 @@ class Supervisor:
     def commands(self):
         """Return {node name: its command line}."""
         return {n.name: n.command for n in self._nodes}
+
+    def composed_spec(self):
+        """Return the container's node list (JSON text) of a composed system."""
+        return (self.overrides_dir / 'composed.json').read_text()
 
     @property
     def pids(self):
@@ -196,27 +240,29 @@ class Supervisor:
         return set(self._graph_node.get_node_names_and_namespaces())
 
     def _is_up(self, node, graph):
-        if not node.spec.wait_for_graph:
-            return True
-        if node.spec.namespace is None:
-            named = any(name == node.name for name, _ in graph)
-        else:
-            named = (node.name, node.spec.namespace) in graph
+        named = all(self._named(spec, graph) for spec in node.members if spec.wait_for_graph)
         if not named or not node.stale_instances:
             return named
         # After a restart the dead process stays in the graph until its DDS lease ends (20 s):
         # up is a publisher of the new process.
         return bool(self._instances(node) - node.stale_instances)
 
+    @staticmethod
+    def _named(spec, graph):
+        if spec.namespace is None:
+            return any(name == spec.name for name, _ in graph)
+        return (spec.name, spec.namespace) in graph
+
     def _instances(self, node):
-        """Return the ids of the node's /rosout and /parameter_events publishers in the graph."""
-        if self._graph_node is None or not node.spec.wait_for_graph:
+        """Return the ids of the process's /rosout and /parameter_events publishers."""
+        if self._graph_node is None:
             return set()
         return {bytes(info.endpoint_gid)
                 for topic in ('/rosout', '/parameter_events')
                 for info in self._graph_node.get_publishers_info_by_topic(topic)
-                if info.node_name == node.name and node.spec.namespace in (
-                    None, info.node_namespace)}
+                for spec in node.members
+                if spec.wait_for_graph and info.node_name == spec.name
+                and spec.namespace in (None, info.node_namespace)}
 
     def poll(self):
         """Supervise once: report exits, restart, check who is up; return an exit code to stop."""
@@ -271,7 +317,8 @@ class Supervisor:
                 return 1
         if not self._all_up and all(n.state == 'up' for n in self._nodes):
             self._all_up = True
-            self.say(f'all {_nodes_text(len(self._nodes))} up')
+            layout = ' (composed in one process)' if self.system.composed else ''
+            self.say(f'all {_nodes_text(len(self.system.nodes))} up{layout}')
         return None
 
     def wait_until_up(self, timeout=None):
@@ -395,6 +442,9 @@ def parse_arguments(argv):
                         help='set a parameter of a node, after its files (repeatable)')
     parser.add_argument('--startup-timeout', type=float, metavar='S',
                         help="seconds for the nodes to be up (default: the file's, or 30)")
+    parser.add_argument('--composed', action='store_true',
+                        help='run every node in one process on one executor (as system.composed '
+                        'in the file); fewer processes and wake-ups, one crash takes all down')
     parser.add_argument('--dry-run', action='store_true',
                         help='print the command line of every node and exit')
     return parser.parse_args(argv)
@@ -411,6 +461,8 @@ def configured_system(options):
     system = system.with_parameters(overrides)
     if options.startup_timeout is not None:
         system = replace(system, startup_timeout=options.startup_timeout)
+    if options.composed:
+        system = replace(system, composed=True)
     return system
 
 
@@ -424,9 +476,13 @@ def main(argv=None):
         print(f'bringup: {error}', file=sys.stderr)
         return 2
     if options.dry_run:
+        for name, command in supervisor.commands.items():
+            print(f'{name}: {shlex.join(command)}')
+        if system.composed:
+            print(supervisor.composed_spec())
         for node in system.nodes:
-            print(f'{node.name}: {shlex.join(supervisor.commands[node.name])}')
             if node.parameter_overrides:
+                print(f'{node.name} parameter mappings:')
                 print(textwrap.indent(yaml.safe_dump(overrides_document(node), sort_keys=False),
                                       '    '), end='')
         supervisor.close()

@@ -2,6 +2,7 @@
 The closed-loop demo: the paper's experiments through ROS, next to the pure harness.
 
 usage: demo [torque|acceleration|upright] [--angles DEG ...] [--duration S] [-o DIR]
+            [--composed]
 
 For each initial angle it starts the mode's system file (config/torque_demo.yaml or
 config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simulated time, as
@@ -10,11 +11,12 @@ truth, the inclination, the effort and the controller state, and stops when the 
 reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario
 in the pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a
 table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default
-out/MODE).
+out/MODE). With --composed the three nodes run in one process (bringup's composed layout).
 """
 
 import argparse
 import contextlib
+from dataclasses import replace
 import math
 from pathlib import Path
 import shutil
@@ -204,6 +206,8 @@ def parse_arguments(argv):
                         help='simulated seconds per run (default: 10)')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
                         help='output folder (default: out/MODE); its runs are replaced')
+    parser.add_argument('--composed', action='store_true',
+                        help='run the nodes in one process on one executor')
     return parser.parse_args(argv)
 
 
@@ -213,7 +217,8 @@ def main(argv=None):
     angles = options.angles or default_angles
     output = options.output or Path('out') / options.mode
     output.mkdir(parents=True, exist_ok=True)
-    base_system = load_system(config_dir() / system_file).with_parameters(changes)
+    base_system = replace(load_system(config_dir() / system_file).with_parameters(changes),
+                          composed=options.composed)
     regulated = None
     rows, runs, started = [], [], time.monotonic()
     for angle in angles:

@@ -8,6 +8,7 @@ launch_ros' ``Node(...)``. Paths are relative to the system file::
       startup_timeout: 30.0       # s for every node to be up (default 30)
       wait_for_graph: true        # up = process alive and node in the ROS graph (default true)
       env: {RCUTILS_LOGGING_BUFFERED_STREAM: '1'}   # added to every node's environment
+      composed: false             # true: every node in one process (vdi_bringup.container)
     nodes:
       - name: vdi_sim             # required: -r __node:=NAME, and the [name] output prefix
         package: vdi_sim          # executable found like 'ros2 run': <prefix>/lib/<package>/<exe>
@@ -40,7 +41,7 @@ from typing import Optional
 from ament_index_python.packages import get_package_prefix, PackageNotFoundError
 import yaml
 
-SYSTEM_KEYS = ('startup_timeout', 'wait_for_graph', 'env')
+SYSTEM_KEYS = ('startup_timeout', 'wait_for_graph', 'env', 'composed')
 NODE_KEYS = ('name', 'package', 'executable', 'namespace', 'parameters', 'remappings',
              'arguments', 'ros_arguments', 'env', 'respawn', 'respawn_delay', 'respawn_max',
              'required', 'wait_for_graph')
@@ -87,6 +88,7 @@ class System:
     nodes: tuple
     startup_timeout: float = DEFAULT_STARTUP_TIMEOUT
     env: dict = field(default_factory=dict)
+    composed: bool = False
 
     def node(self, name):
         """Return the NodeSpec called name; raise KeyError if there is none."""
@@ -142,7 +144,8 @@ def parse_system(data, path):
             raise SystemFileError(f"{where}: two nodes are named '{spec.name}'")
         seen.add(spec.name)
     return System(path=Path(path), nodes=specs, startup_timeout=timeout,
-                  env=_string_map(settings.get('env', {}), f'{where}: system.env'))
+                  env=_string_map(settings.get('env', {}), f'{where}: system.env'),
+                  composed=_boolean(settings.get('composed', False), f'{where}: system.composed'))
 
 
 def _parse_node(data, base, where, wait_for_graph):
