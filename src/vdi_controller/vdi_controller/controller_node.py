@@ -18,8 +18,9 @@ INVALID inclinations are never acted on: the effort last sent stays, and is sent
 with theirs (only on `effort`: a lockstep sim waiting for the answer steps on at once), they
 are counted and warned about, and the adaptation does not integrate across them. The same holds
 for an inclination whose fields the law needs are not finite (beta is NaN when the DEA tilt is
-unknown). A run of them is no input: STALE_INPUT follows after input_timeout. DEGRADED inclinations are acted on. In controller/state, error and
-filtered_error are NaN whenever the law was not evaluated.
+unknown). A run of them is no input: STALE_INPUT follows after input_timeout. DEGRADED
+inclinations are acted on. In controller/state, error and filtered_error are NaN whenever the
+law was not evaluated.
 
 Parameters: the contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min,
 theta_hat_max, effort_limit, max_inclination) are always those of the active mode. Each mode
