@@ -1,0 +1,96 @@
+"""The batch harness against the scalar harness, run by run (the scalar one is the truth)."""
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+from vdi_analysis.batch_harness import run_batch
+from vdi_controller.harness import run_closed_loop
+from vdi_controller.harness import Scenario
+from vdi_sim.plant import PlantParams
+from vdi_sim.profiles import make_profile
+
+TOLERANCE = 1e-9
+BOX = {'torque': ([0.0] * 3, [100.0, 1000.0, 2000.0]),
+       'acceleration': ([0.0] * 4, [50.0, 500.0, 1000.0, 1000.0])}
+
+
+def random_scenarios(mode, count, seed):
+    """Random angles, plants, seeds and gains; limits that clip and angles that fall included."""
+    rng = np.random.default_rng(seed)
+    scenarios = []
+    for i in range(count):
+        plant = PlantParams(mass=rng.uniform(60.0, 120.0), com_distance=rng.uniform(0.9, 1.4),
+                            inertia_com=rng.uniform(10.0, 40.0), damping=rng.uniform(1.0, 5.0))
+        low, high = BOX[mode]
+        controller = {'theta_hat_min': low, 'theta_hat_max': high,
+                      'effort_limit': float(rng.choice([600.0, 1000.0, math.inf])),
+                      'freeze_when_saturated': bool(i % 4 == 3)}
+        if mode == 'torque':
+            controller.update(alpha=rng.uniform(2.0, 6.0), k=rng.uniform(2.0, 600.0))
+            angle = rng.uniform(-45.0, 45.0)
+        else:
+            controller.update(acceleration_target='upright' if i % 2 else 'dea',
+                              effort_limit=5000.0)
+            angle = rng.uniform(-20.0, 20.0)
+        scenarios.append(Scenario(
+            mode=mode, initial_beta=math.radians(angle), initial_omega=rng.uniform(-0.2, 0.2),
+            plant=plant, seed=int(rng.integers(1 << 30)), duration=3.0, controller=controller,
+            gyro_bias=rng.uniform(-0.01, 0.01)))
+    return scenarios
+
+
+def assert_same(batch_run, scalar_run, skip=()):
+    assert batch_run.fell == scalar_run.fell
+    np.testing.assert_array_equal(batch_run.t, scalar_run.t)
+    for table in ('truth', 'estimate', 'control'):
+        ours, theirs = getattr(batch_run, table), getattr(scalar_run, table)
+        for name, column in theirs.items():
+            if name in skip:
+                continue
+            np.testing.assert_allclose(ours[name], column, rtol=TOLERANCE, atol=TOLERANCE,
+                                       err_msg=f'{table}.{name}')
+    np.testing.assert_allclose(batch_run.theta_hat, scalar_run.theta_hat, rtol=TOLERANCE,
+                               atol=TOLERANCE)
+    for name in ('settle_time', 'steady_rms', 'peak_effort', 'effort_min', 'effort_max'):
+        np.testing.assert_allclose(getattr(batch_run, name), getattr(scalar_run, name),
+                                   rtol=TOLERANCE, atol=TOLERANCE, err_msg=name)
+
+
+def test_twenty_random_scenarios_equal_the_scalar_harness():
+    # 14 torque runs (a base moving in three of them), 6 acceleration runs with both targets.
+    torque = random_scenarios('torque', 14, seed=7)
+    sway = make_profile('sine', amplitude=1.0, period=2.0)
+    torque[2:5] = [replace(s, base_profile=sway) for s in torque[2:5]]
+    acceleration = random_scenarios('acceleration', 6, seed=8)
+    for scenarios, skip in ((torque, ('beta', 'phi')), (acceleration, ())):
+        batch = run_batch(scenarios)
+        for i, scenario in enumerate(scenarios):
+            assert_same(batch.result(i), run_closed_loop(scenario), skip)
+    # The set must exercise what it claims: falls, settled runs, saturation.
+    summary = run_batch(torque, traces=False)
+    assert summary.fell.any() and not summary.fell.all()
+    assert np.isfinite(summary.settle_time).any()
+    assert (summary.peak_effort >= 600.0).any()
+
+
+def test_summary_without_traces_and_workers_agree():
+    scenarios = random_scenarios('torque', 6, seed=3)
+    full = run_batch(scenarios)
+    for other in (run_batch(scenarios, traces=False), run_batch(scenarios, workers=2)):
+        for name, column in full.summary.items():
+            np.testing.assert_array_equal(other.summary[name], column)
+        np.testing.assert_array_equal(other.length, full.length)
+
+
+def test_torque_batch_has_no_beta_and_refuses_mixed_batches():
+    scenario = Scenario(duration=0.5)
+    batch = run_batch([scenario])
+    assert np.isnan(batch.estimate['beta']).all()
+    with pytest.raises(ValueError, match='shares duration'):
+        run_batch([scenario, replace(scenario, duration=1.0)])
+    with pytest.raises(ValueError, match='closed form'):
+        run_batch([replace(scenario, estimator_mode='fused')])
+    with pytest.raises(ValueError, match='without traces'):
+        run_batch([scenario], traces=False).result(0)
