@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'calibrate_mounting = vdi_analysis.calibrate_mounting:main',
+            'identify = vdi_analysis.identify:main',
             'reprocess = vdi_analysis.reprocess:main',
         ],
     },

@@ -380,8 +380,8 @@ class _ClosedForms:
                             else (math.nan,) * 5)
                 beta[i] = self.scalars[i]._gravity_angle.update(
                     t, *(float(x) for x in measured), float(omega[i]), float(var_omega[i]))[0]
-        return {'status': status, 'theta': theta, 'theta_dot': omega, 'g_tilde': g_tilde,
-                'phi': beta - theta, 'beta': beta}
+        return {'status': status, 'theta': theta, 'theta_dot': omega, 'theta_ddot': omega_dot,
+                'g_tilde': g_tilde, 'phi': beta - theta, 'beta': beta}
 
 
 class _Controllers:

@@ -29,8 +29,8 @@ SERIES = {
     'truth': ('vdi_msgs/msg/PendulumState',
               ('mode', 'beta', 'omega', 'theta', 'phi', 'g_tilde', 'base_acceleration',
                'base_vertical_acceleration', 'effort', 'fallen')),
-    'estimate': ('vdi_msgs/msg/Inclination', ('status', 'theta', 'theta_dot', 'g_tilde', 'phi',
-                                              'beta')),
+    'estimate': ('vdi_msgs/msg/Inclination', ('status', 'theta', 'theta_dot', 'theta_ddot',
+                                              'g_tilde', 'phi', 'beta')),
     'effort': ('vdi_msgs/msg/EffortCommand', ('mode', 'effort')),
     'control': ('vdi_msgs/msg/ControllerState', ('status', 'mode', 'effort', 'saturated')),
 }
