@@ -21,6 +21,7 @@ setup(
         'console_scripts': [
             'calibrate_mounting = vdi_analysis.calibrate_mounting:main',
             'identify = vdi_analysis.identify:main',
+            'tune = vdi_analysis.tune:main',
             'reprocess = vdi_analysis.reprocess:main',
         ],
     },

@@ -1,0 +1,244 @@
+"""
+tune: gains for an identified plant, searched with the batch harness under datasheet noise.
+
+usage: tune --model learned.yaml --effort-limit N -o tuned.yaml [--workers N]
+
+Torque mode. Θ̂ starts at the identified Θ (learned.yaml's theta_hat_initial) and the grid
+searches α, k = rate · I_O (the filtered error's decay rate, so the grid scales with the plant),
+Γ (the same on every element) and the projection box [(1 − w) Θ, (1 + w) Θ]. Each candidate runs
+on the identified plant and on two plants at the edges of what one recovery identifies (m r_C and
+I_O ±2 % the opposite ways, K_d ∓2 N m s/rad), `--seeds` seeds each:
+
+* from 10° with the effort limit: the settle time into ±0.5° (the largest) and the steady θ RMS
+  over the second half (the mean);
+* from `--large-angle` (45°) with `--large-limit` (1000 N m): it must recover (settle) on all.
+
+A candidate qualifies when every run settles and its mean steady RMS is at most the budget:
+`--max-steady-rms`, by default today's, i.e. the same runs with the node's torque preset. Of
+those the fastest settle wins (then the lower RMS); with `--settle-target` the lowest RMS of
+those that settle within it. The output sets the torque preset (alpha, k,
+gamma, theta_hat_initial, theta_hat_min, theta_hat_max, effort_limit) of /**/vdi_controller;
+load it after config/vdi.yaml.
+
+What the gains can do. Linearized with Θ̂ = Θ the loop is I_O θ̈ = −K θ_m − B θ̇ + m r_C g θ
+with K = m r_C g + k α, B = k + α I_O, θ_m = θ + n and n the closed form's white noise
+(σ_θ = 0.735° a sample at 100 Hz). Its closed-loop poles are α and k / I_O, and the steady
+variance of θ is σ_θ² dt (K / I_O)² / (2 a b (a + b)) for poles a, b: at least
+σ_θ² dt a / 2 · (K / (K − m r_C g))² for the slower pole a, whatever the faster. Settling from 10°
+into 0.5° within 1.0 s at 600 N m needs a ≈ 4 (the saturated start takes ~0.2 s; measured
+0.93-0.97 s at α = 4, 1.03-1.08 s at 3.5), so RMS ≥ 0.735° √(4 · 0.01 / 2) = 0.104° for any
+fixed gains on the closed form (measured mean 0.109-0.113°). A steady RMS of 0.10° with that
+settle needs gains that drop once settled, or a quieter θ (the fused estimator).
+"""
+
+import argparse
+from dataclasses import dataclass
+import itertools
+import math
+import sys
+
+import numpy as np
+from vdi_analysis.batch_harness import run_batch
+from vdi_analysis.parameter_files import node_parameters
+from vdi_controller.harness import Scenario
+from vdi_controller.presets import PRESETS
+from vdi_sim.plant import PlantParams
+import yaml
+
+ALPHAS = (3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 8.0)
+RATES = (3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 20.0, 40.0)   # k / I_O in 1/s
+GAMMAS = (0.0, 30.0)
+BOX_WIDTHS = (0.2,)
+IDENTIFIED_SPREAD = 0.02        # relative, m r_C and I_O
+DAMPING_SPREAD = 2.0            # N m s/rad
+TORQUE_PRESET = PRESETS['torque']
+
+
+def equivalent_plant(theta, gravity=9.81):
+    """
+    Return a PlantParams whose torque-mode dynamics are those of Θ = [K_d, m r_C, I_O].
+
+    Torque mode depends on Θ only; r_C = I_O / (2 m r_C) makes I_C = I_O / 2 > 0.
+    """
+    damping, mass_com, inertia = (float(v) for v in theta)
+    if not (mass_com > 0.0 and inertia > 0.0):
+        raise ValueError(f'need m r_C > 0 and I_O > 0, got {list(theta)}')
+    com = 0.5 * inertia / mass_com
+    return PlantParams(mass=mass_com / com, com_distance=com, inertia_com=0.5 * inertia,
+                       damping=max(damping, 0.0), gravity=gravity)
+
+
+def edge_plants(theta, gravity=9.81):
+    """Return the identified plant and two at the edges of what one recovery identifies."""
+    damping, mass_com, inertia = theta
+    plants = [equivalent_plant(theta, gravity)]
+    for sign in (1.0, -1.0):
+        plants.append(equivalent_plant(
+            (max(damping - sign * DAMPING_SPREAD, 0.0),
+             mass_com * (1.0 + sign * IDENTIFIED_SPREAD),
+             inertia * (1.0 - sign * IDENTIFIED_SPREAD)), gravity))
+    return plants
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """Gains of one grid point and their figures over the plants and seeds."""
+
+    controller: dict
+    settle_max: float = math.nan
+    steady_rms_mean: float = math.nan
+    large_settle_max: float = math.nan
+    qualifies: bool = False
+
+
+def candidate_gains(theta):
+    """Return the controller dicts of the grid for Θ."""
+    # A damping estimate below 0 (K_d is weakly identified) starts at 0, inside the box.
+    theta = np.maximum(np.asarray(theta, dtype=float), 0.0)
+    grid = []
+    for alpha, rate, gamma, width in itertools.product(ALPHAS, RATES, GAMMAS, BOX_WIDTHS):
+        grid.append({
+            'alpha': alpha, 'k': rate * float(theta[2]), 'gamma': [gamma] * 3,
+            'theta_hat_initial': [float(v) for v in theta],
+            'theta_hat_min': [float(v) for v in (1.0 - width) * theta],
+            'theta_hat_max': [float(v) for v in (1.0 + width) * theta],
+            'max_inclination': TORQUE_PRESET['max_inclination']})
+    return grid
+
+
+def evaluate(controllers, theta, effort_limit, large_angle, large_limit, seeds, duration=10.0,
+             workers=1, progress=None):
+    """Return a Candidate (unranked) per controller dict, from batch runs."""
+    plants = edge_plants(theta)
+    cases = [(plant, seed) for plant in plants for seed in seeds]
+    scenarios = []
+    for controller in controllers:
+        for angle, limit in ((math.radians(10.0), effort_limit), (large_angle, large_limit)):
+            scenarios += [Scenario(initial_beta=angle, plant=plant, seed=seed, duration=duration,
+                                   controller={**controller, 'effort_limit': limit})
+                          for plant, seed in cases]
+    batch = run_batch(scenarios, traces=False, workers=workers, progress=progress)
+    per = len(cases)
+    results = []
+    for i, controller in enumerate(controllers):
+        small = slice(2 * i * per, (2 * i + 1) * per)
+        large = slice((2 * i + 1) * per, (2 * i + 2) * per)
+        settle = batch.settle_time[small]
+        large_settle = batch.settle_time[large]
+        rms = batch.steady_rms[small]
+        results.append(Candidate(
+            {**controller, 'effort_limit': effort_limit}, float(settle.max()),
+            float(np.mean(rms)), float(large_settle.max()),
+            bool(np.isfinite(settle).all() and np.isfinite(large_settle).all())))
+    return results
+
+
+def tune(theta, effort_limit, large_angle=math.radians(45.0), large_limit=1000.0,
+         seeds=(0, 1), max_steady_rms=None, settle_target=None, workers=1, progress=None):
+    """
+    Return (best Candidate or None, today's Candidate, all candidates) for Θ.
+
+    max_steady_rms (rad): the budget of the mean steady RMS; None for today's (the preset).
+    settle_target (s): instead of the fastest settle, the lowest RMS among the candidates that
+    settle within it.
+    """
+    today = {name: TORQUE_PRESET[name] for name in (
+        'alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
+        'max_inclination')}
+    grid = candidate_gains(theta)
+    figures = evaluate([today] + grid, theta, effort_limit, large_angle, large_limit, seeds,
+                       workers=workers, progress=progress)
+    baseline, candidates = figures[0], figures[1:]
+    budget = baseline.steady_rms_mean if max_steady_rms is None else max_steady_rms
+    qualified = [c for c in candidates if c.qualifies and c.steady_rms_mean <= budget]
+    if settle_target is None:
+        best = min(qualified, key=lambda c: (c.settle_max, c.steady_rms_mean), default=None)
+    else:
+        best = min((c for c in qualified if c.settle_max <= settle_target),
+                   key=lambda c: (c.steady_rms_mean, c.settle_max), default=None)
+    return best, baseline, candidates
+
+
+def load_model(path):
+    """Return the torque Θ (theta_hat_initial) a learned parameter file gives the controller."""
+    values = node_parameters([path], '/vdi/vdi_controller')
+    theta = values.get('torque.theta_hat_initial')
+    if theta is None or len(theta) != 3:
+        raise ValueError(f'{path}: no torque theta_hat_initial [K_d, m r_C, I_O] for '
+                         '/**/vdi_controller')
+    return [float(v) for v in theta]
+
+
+def tuned_parameters(candidate):
+    """Return the parameter file's mapping of the candidate (the torque preset)."""
+    names = ('alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
+             'effort_limit')
+    return {'/**/vdi_controller': {'ros__parameters': {'torque': {
+        name: candidate.controller[name] for name in names}}}}
+
+
+def figures_line(label, candidate):
+    """Return a candidate's figures as one line."""
+    return (f'{label}: settle from 10 deg <= {candidate.settle_max:.2f} s, steady RMS '
+            f'{math.degrees(candidate.steady_rms_mean):.3f} deg (mean), large angle settle '
+            f'<= {candidate.large_settle_max:.2f} s')
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='tune', description=__doc__.split('\n\n')[0],
+        epilog='Example: tune --model learned.yaml --effort-limit 600 -o tuned.yaml')
+    parser.add_argument('--model', required=True, help='learned.yaml written by identify')
+    parser.add_argument('--effort-limit', type=float, required=True, help='N m')
+    parser.add_argument('-o', '--output', required=True, help='tuned parameter file')
+    parser.add_argument('--large-angle', type=float, default=45.0,
+                        help='deg: must recover from it with --large-limit (default 45)')
+    parser.add_argument('--large-limit', type=float, default=1000.0,
+                        help='N m, effort limit of the large-angle runs (default 1000)')
+    parser.add_argument('--seeds', type=int, default=2, help='seeds per plant (default 2)')
+    parser.add_argument('--max-steady-rms', type=float, default=None,
+                        help="deg, budget of the mean steady RMS (default: today's preset)")
+    parser.add_argument('--settle-target', type=float, default=None,
+                        help='s: the lowest steady RMS among gains settling within it, instead '
+                             'of the fastest settle')
+    parser.add_argument('--workers', type=int, default=1, help='processes (default 1)')
+    return parser
+
+
+def main(argv=None):
+    """Tune the gains of the command line; return the exit status."""
+    from tqdm import tqdm
+
+    args = build_parser().parse_args(argv)
+    try:
+        theta = load_model(args.model)
+        equivalent_plant(theta)
+    except (OSError, ValueError) as error:
+        print(f'tune: {error}', file=sys.stderr)
+        return 2
+    budget = None if args.max_steady_rms is None else math.radians(args.max_steady_rms)
+    runs = (len(candidate_gains(theta)) + 1) * 2 * 3 * args.seeds
+    with tqdm(total=runs, unit='run', disable=None) as progress:
+        best, baseline, _ = tune(theta, args.effort_limit, math.radians(args.large_angle),
+                                 args.large_limit, tuple(range(args.seeds)), budget,
+                                 args.settle_target, args.workers, progress)
+    print(figures_line("today's preset", baseline))
+    if best is None:
+        print('tune: no gains of the grid settle every run within the steady RMS budget',
+              file=sys.stderr)
+        return 2
+    print(figures_line(f'tuned alpha {best.controller["alpha"]:g}, k {best.controller["k"]:.0f}, '
+                       f'gamma {best.controller["gamma"][0]:g}', best))
+    with open(args.output, 'w') as stream:
+        stream.write(f'# tune: gains for Theta = {theta}, effort limit {args.effort_limit:g} N m; '
+                     'load after config/vdi.yaml\n')
+        stream.write(f'#   {figures_line("predicted", best)}\n')
+        stream.write(f'#   {figures_line("today", baseline)}\n')
+        yaml.safe_dump(tuned_parameters(best), stream, default_flow_style=None,
+                       sort_keys=False)
+    print(f'wrote {args.output}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
