@@ -13,10 +13,12 @@ from dataclasses import replace
 import math
 import os
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 from tqdm import tqdm
 
+from vdi_analysis.batch_harness import run_batch
 from vdi_common.actuation import ACTUATIONS
 from vdi_controller.adaptive import true_parameters
 from vdi_controller.harness import run_closed_loop
@@ -98,23 +100,46 @@ def largest_recoverable(scenario, low, high, step, resolution):
     return good
 
 
-def sweep(scenario, parameter, values, angles, progress=None):
-    """Run every (value, angle) pair; return one dict per run with the CSV_COLUMNS."""
-    rows = []
-    for value in values:
-        base = with_parameter(scenario, parameter, value)
-        for angle in angles:
-            result = run_at(base, math.radians(angle))
-            rows.append({
-                'parameter': parameter, 'value': value, 'angle_deg': angle,
-                'recovered': recovered(result), 'fell': result.fell,
-                'settle_time_s': result.settle_time,
-                'steady_rms_deg': math.degrees(result.steady_rms),
-                'peak_effort': result.peak_effort, 'effort_min': result.effort_min,
-                'effort_max': result.effort_max})
+def run_all(scenarios, workers=1, progress=None):
+    """
+    Return the results of the scenarios in order: objects with the ClosedLoopResult summary.
+
+    Closed-form runs go through the batch harness, one batch per loop rate (a batch shares
+    it), in `workers` processes; the fused estimator runs in the scalar harness.
+    """
+    results = [None] * len(scenarios)
+    groups = {}
+    for i, scenario in enumerate(scenarios):
+        if scenario.estimator_mode == 'closed_form':
+            groups.setdefault(scenario.rate_hz, []).append(i)
+        else:
+            results[i] = run_closed_loop(scenario)
             if progress is not None:
-                progress.set_postfix_str(f'{parameter}={value:g} {angle:g} deg', refresh=False)
                 progress.update()
+    for indices in groups.values():
+        batch = run_batch([scenarios[i] for i in indices], traces=False, workers=workers,
+                          progress=progress)
+        for j, i in enumerate(indices):
+            results[i] = SimpleNamespace(**{name: column[j].item()
+                                            for name, column in batch.summary.items()})
+    return results
+
+
+def sweep(scenario, parameter, values, angles, progress=None, workers=1):
+    """Run every (value, angle) pair; return one dict per run with the CSV_COLUMNS."""
+    pairs = [(value, angle) for value in values for angle in angles]
+    scenarios = [replace(with_parameter(scenario, parameter, value),
+                         initial_beta=math.radians(angle), initial_omega=0.0)
+                 for value, angle in pairs]
+    rows = []
+    for (value, angle), result in zip(pairs, run_all(scenarios, workers, progress)):
+        rows.append({
+            'parameter': parameter, 'value': value, 'angle_deg': angle,
+            'recovered': recovered(result), 'fell': result.fell,
+            'settle_time_s': result.settle_time,
+            'steady_rms_deg': math.degrees(result.steady_rms),
+            'peak_effort': result.peak_effort, 'effort_min': result.effort_min,
+            'effort_max': result.effort_max})
     return rows
 
 
@@ -229,6 +254,8 @@ def build_parser():
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-noise', action='store_true', help='noise-free sensors')
     parser.add_argument('--estimator', choices=ESTIMATOR_MODES, default='closed_form')
+    parser.add_argument('--workers', type=int, default=1,
+                        help='processes for the closed-form batches (default 1)')
     parser.add_argument('--out', required=True, help='output directory (created)')
     return parser
 
@@ -254,7 +281,7 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     # A bar on a terminal only (disable=None): in a pipe or a log it would be noise.
     with tqdm(total=len(args.values) * len(args.angles), unit='run', disable=None) as progress:
-        rows = sweep(scenario, args.param, args.values, args.angles, progress)
+        rows = sweep(scenario, args.param, args.values, args.angles, progress, args.workers)
     roa = region_of_attraction(rows, args.values, args.angles)
     target = f' ({args.target})' if args.mode == 'acceleration' else ''
     settings = (f'{args.mode} mode{target}, {args.rate:g} Hz, {args.duration:g} s, '
