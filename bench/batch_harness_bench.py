@@ -15,8 +15,8 @@ import math
 import time
 
 from vdi_analysis.batch_harness import run_batch
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
 
 GOAL = 500.0  # closed-loop runs of 10 s at 100 Hz per second on one core
 

@@ -4,7 +4,8 @@ Benchmark of the adaptive controllers in the pure closed loop (no ROS).
 Paper Table I (I_C = m L^2 / 12), paper gains, datasheet noise, 100 Hz, closed-form estimator.
 Run from the repository root:
 
-    PYTHONPATH=src/vdi_sim:src/vdi_estimator:src/vdi_controller python bench/controller_bench.py
+    PYTHONPATH=src/vdi_sim:src/vdi_estimator:src/vdi_controller:src/vdi_common:src/vdi_analysis \
+        python bench/controller_bench.py
 """
 
 import argparse
@@ -14,10 +15,10 @@ import time
 
 import numpy as np
 
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
-from vdi_controller.sweep import largest_recoverable
-from vdi_controller.sweep import with_parameter
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
+from vdi_analysis.sweep import largest_recoverable
+from vdi_analysis.sweep import with_parameter
 
 GOAL_SETTLE = 1.5  # s, torque mode from 10 deg into +-0.5 deg
 GOAL_PEAK = 600.0  # N m

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-Two-axis balance through the MuJoCo plant (vdi_controller.two_axis_harness): prints a table.
+Two-axis balance through the MuJoCo plant (vdi_analysis.two_axis_harness): prints a table.
 
 Runs, 100 Hz, datasheet noise, the ROS torque preset on both axes, from roll 6°, pitch 8° at rest:
   still       still base
@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from vdi_controller.two_axis_harness import run_two_axis
+from vdi_analysis.two_axis_harness import run_two_axis
 from vdi_sim.profiles import make_profile
 from vdi_sim.sensors import DEFAULT_ACCEL_NOISE_DENSITY
 

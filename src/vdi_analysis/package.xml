@@ -3,7 +3,7 @@
 <package format="3">
   <name>vdi_analysis</name>
   <version>0.1.0</version>
-  <description>Offline analysis of vdi recordings without ROS: rosbag2 bags, run summaries, the estimator's pure modules over a bag (reprocess).</description>
+  <description>ROS-free work on the pure modules and on recordings: the closed-loop harness and its batch twin, sweep, identify, tune, reprocess, calibrate_mounting; rosbag2 bags, run summaries.</description>
   <maintainer email="maintainers@vdi-project.org">vdi maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,6 +16,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- rosbags (bags in MCAP) has no rosdep key: it is pinned in requirements/tools.txt. -->
 
   <test_depend>ament_flake8</test_depend>

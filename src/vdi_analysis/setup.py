@@ -15,7 +15,7 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Offline analysis of vdi bags: reading, run summaries, the estimator over a bag.',
+    description='ROS-free analysis: closed-loop harness, sweep, identify, tune, reprocess.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -23,6 +23,7 @@ setup(
             'identify = vdi_analysis.identify:main',
             'tune = vdi_analysis.tune:main',
             'reprocess = vdi_analysis.reprocess:main',
+            'sweep = vdi_analysis.sweep:main',
         ],
     },
 )

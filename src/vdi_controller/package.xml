@@ -3,7 +3,7 @@
 <package format="3">
   <name>vdi_controller</name>
   <version>0.1.0</version>
-  <description>Lyapunov-based adaptive balance controllers (torque and postural-throttle acceleration mode) with a closed-loop harness.</description>
+  <description>Lyapunov-based adaptive balance controllers (torque and postural-throttle acceleration mode) and their node; no simulator (the closed-loop harness is in vdi_analysis).</description>
   <maintainer email="maintainers@vdi-project.org">vdi maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,15 +13,14 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>vdi_common</exec_depend>
   <exec_depend>vdi_msgs</exec_depend>
-  <exec_depend>vdi_sim</exec_depend>
   <exec_depend>vdi_estimator</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- test_adaptive and test_mounting_closed_loop drive the laws with the simulated plant. -->
+  <test_depend>vdi_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

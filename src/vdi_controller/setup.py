@@ -15,12 +15,11 @@ setup(
     zip_safe=True,
     maintainer='vdi maintainers',
     maintainer_email='maintainers@vdi-project.org',
-    description='Adaptive balance controllers (torque and postural throttle) and their harness.',
+    description='Adaptive balance controllers (torque and postural throttle) and their node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'controller_node = vdi_controller.controller_node:main',
-            'sweep = vdi_controller.sweep:main',
         ],
     },
 )

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 from vdi_analysis.batch_harness import run_batch
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
 from vdi_sim.plant import PlantParams
 from vdi_sim.profiles import make_profile
 

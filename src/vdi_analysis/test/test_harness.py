@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
+from vdi_analysis.harness import settle_time
 from vdi_controller.adaptive import AccelerationController
 from vdi_controller.adaptive import STATUS_HOLD
 from vdi_controller.adaptive import TorqueController
 from vdi_controller.adaptive import true_parameters
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
-from vdi_controller.harness import settle_time
 from vdi_estimator.estimate import STATUS_INVALID
 from vdi_sim.plant import PlantParams
 from vdi_sim.profiles import make_profile

@@ -11,12 +11,12 @@ import math
 
 import pytest
 
-from vdi_controller.harness import Scenario
-from vdi_controller.sweep import largest_recoverable
-from vdi_controller.sweep import main
-from vdi_controller.sweep import recovered
-from vdi_controller.sweep import run_at
-from vdi_controller.sweep import with_parameter
+from vdi_analysis.harness import Scenario
+from vdi_analysis.sweep import largest_recoverable
+from vdi_analysis.sweep import main
+from vdi_analysis.sweep import recovered
+from vdi_analysis.sweep import run_at
+from vdi_analysis.sweep import with_parameter
 from vdi_sim.plant import PlantParams
 
 

@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 from vdi_analysis.batch_harness import run_batch
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
 from vdi_analysis.identify import identify
 from vdi_analysis.identify import Recording
 from vdi_analysis.identify import write_learned
@@ -14,8 +16,6 @@ from vdi_analysis.tune import load_model
 from vdi_analysis.tune import main
 from vdi_analysis.tune import tune
 from vdi_controller.adaptive import true_parameters
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
 from vdi_controller.parameters import CONTROLLER_SCHEMA
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams

@@ -5,10 +5,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from vdi_analysis.two_axis_harness import CONE, run_two_axis
 from vdi_controller.adaptive import STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD, TorqueController
 from vdi_controller.presets import PRESETS
 from vdi_controller.two_axis import MSG_OTHER_AXIS_FALLEN, TwoAxisTorqueController
-from vdi_controller.two_axis_harness import CONE, run_two_axis
 from vdi_estimator.closed_form import ClosedFormEstimator
 from vdi_estimator.estimate import STATUS_INVALID, STATUS_OK
 from vdi_estimator.two_axis import TwoAxisEstimate

@@ -25,14 +25,14 @@ import types
 
 import numpy as np
 
+from vdi_analysis.harness import ClosedLoopResult
+from vdi_analysis.harness import CONTROL_FIELDS
+from vdi_analysis.harness import ESTIMATE_FIELDS
+from vdi_analysis.harness import TRUTH_FIELDS
 from vdi_controller.adaptive import make_controller
 from vdi_controller.adaptive import STATUS_ACTIVE
 from vdi_controller.adaptive import STATUS_FALLEN
 from vdi_controller.adaptive import STATUS_HOLD
-from vdi_controller.harness import ClosedLoopResult
-from vdi_controller.harness import CONTROL_FIELDS
-from vdi_controller.harness import ESTIMATE_FIELDS
-from vdi_controller.harness import TRUTH_FIELDS
 from vdi_estimator import make_estimator
 # The closed form's arithmetic, written to give the same results on floats and arrays.
 from vdi_estimator.closed_form import _cosine_accelerometers

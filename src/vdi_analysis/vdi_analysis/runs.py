@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from vdi_analysis.bag import bag_topics, read_messages
+from vdi_analysis.harness import settle_time
 from vdi_common.actuation import EFFORT_UNITS
 from vdi_controller.adaptive import STATUS_FALLEN
-from vdi_controller.harness import settle_time
 
 SETTLE_BAND = math.radians(0.5)
 # kind: (message type, fields kept as arrays).

@@ -19,10 +19,10 @@ import numpy as np
 from tqdm import tqdm
 
 from vdi_analysis.batch_harness import run_batch
+from vdi_analysis.harness import run_closed_loop
+from vdi_analysis.harness import Scenario
 from vdi_common.actuation import ACTUATIONS
 from vdi_controller.adaptive import true_parameters
-from vdi_controller.harness import run_closed_loop
-from vdi_controller.harness import Scenario
 from vdi_estimator import ESTIMATOR_MODES
 from vdi_sim.plant import PlantParams
 

@@ -39,8 +39,8 @@ import sys
 
 import numpy as np
 from vdi_analysis.batch_harness import run_batch
+from vdi_analysis.harness import Scenario
 from vdi_analysis.parameter_files import node_parameters
-from vdi_controller.harness import Scenario
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams
 import yaml

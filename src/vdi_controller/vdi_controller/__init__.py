@@ -1,1 +1,1 @@
-"""Adaptive balance controllers (torque and postural throttle) and their harness."""
+"""Adaptive balance controllers (torque and postural throttle) and their node."""
