@@ -311,9 +311,10 @@ class _Sensors:
         j = k % NOISE_BLOCK
         if j == 0:
             count = min(NOISE_BLOCK, self.samples - k)
-            self.block = np.stack([g.standard_normal((count, 9)) for g in self.generators],
-                                  axis=1)
-        return self.sigmas * self.block[j]
+            self.block = np.empty((len(self.generators), count, 9))
+            for generator, rows in zip(self.generators, self.block):
+                generator.standard_normal(out=rows)
+        return self.sigmas * self.block[:, j]
 
     def sample(self, k, truth):
         """Return (front, rear, gyro pitch rate) of every run."""
