@@ -12,11 +12,11 @@ import subprocess
 import numpy as np
 import pytest
 from suite import ROOT
+from vdi_analysis.harness import run_closed_loop
 from vdi_analysis.runs import load_run, summarize
 from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.system import load_system
 from vdi_common.testing import executable_path
-from vdi_controller.harness import run_closed_loop
 
 ANGLE_DEG, DURATION = 10.0, 6.0
 

@@ -21,8 +21,8 @@ ATTEMPTS = 8   # the race is one of timing: several stops, each while messages a
 TOOLS = [
     ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'play'),
     ('vdi_bringup', 'echo'), ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'),
-    ('vdi_controller', 'sweep'), ('vdi_analysis', 'reprocess'),
-    ('vdi_analysis', 'calibrate_mounting'),
+    ('vdi_bringup', 'container'), ('vdi_analysis', 'sweep'), ('vdi_analysis', 'identify'),
+    ('vdi_analysis', 'tune'), ('vdi_analysis', 'reprocess'), ('vdi_analysis', 'calibrate_mounting'),
 ]
 
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from vdi_analysis.bag import bag_topics, read_messages
+from vdi_analysis.harness import settle_time
 from vdi_common.actuation import EFFORT_UNITS
 from vdi_controller.adaptive import STATUS_FALLEN
-from vdi_controller.harness import settle_time
 
 SETTLE_BAND = math.radians(0.5)
 # kind: (message type, fields kept as arrays).
@@ -29,8 +29,8 @@ SERIES = {
     'truth': ('vdi_msgs/msg/PendulumState',
               ('mode', 'beta', 'omega', 'theta', 'phi', 'g_tilde', 'base_acceleration',
                'base_vertical_acceleration', 'effort', 'fallen')),
-    'estimate': ('vdi_msgs/msg/Inclination', ('status', 'theta', 'theta_dot', 'g_tilde', 'phi',
-                                              'beta')),
+    'estimate': ('vdi_msgs/msg/Inclination', ('status', 'theta', 'theta_dot', 'theta_ddot',
+                                              'g_tilde', 'phi', 'beta')),
     'effort': ('vdi_msgs/msg/EffortCommand', ('mode', 'effort')),
     'control': ('vdi_msgs/msg/ControllerState', ('status', 'mode', 'effort', 'saturated')),
 }

@@ -9,7 +9,7 @@ config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simu
 fast as the loop goes) with the sim's initial_beta set, records a bag of the sensor topics, the
 truth, the inclination, the effort and the controller state, and stops when the simulated time
 reaches the duration. Then it writes the figures of every run (`plot`), runs the same scenario
-in the pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a
+in the pure harness (vdi_analysis.harness, with the parameters the nodes had), and prints a
 table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default
 out/MODE). With --composed the three nodes run in one process (bringup's composed layout).
 """
@@ -34,6 +34,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from tqdm import tqdm
+from vdi_analysis.harness import run_closed_loop
 from vdi_analysis.runs import load_run, summarize
 from vdi_bringup.bringup import Supervisor
 from vdi_bringup.plot import write_figures
@@ -41,7 +42,6 @@ from vdi_bringup.record import DEFAULT_QUEUE, Recorder
 from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.system import load_system
 from vdi_common.spin import spin_until
-from vdi_controller.harness import run_closed_loop
 
 DEMOS = {
     # demo: (system file, its parameter changes, initial angles in deg, the paper's figures,
