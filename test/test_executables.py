@@ -22,7 +22,8 @@ TOOLS = [
     ('vdi_bringup', 'bringup'), ('vdi_bringup', 'record'), ('vdi_bringup', 'play'),
     ('vdi_bringup', 'echo'), ('vdi_bringup', 'plot'), ('vdi_bringup', 'demo'),
     ('vdi_bringup', 'container'), ('vdi_analysis', 'sweep'), ('vdi_analysis', 'identify'),
-    ('vdi_analysis', 'tune'), ('vdi_analysis', 'reprocess'), ('vdi_analysis', 'calibrate_mounting'),
+    ('vdi_analysis', 'tune'), ('vdi_analysis', 'reprocess'),
+    ('vdi_analysis', 'calibrate_mounting'),
 ]
 
 
