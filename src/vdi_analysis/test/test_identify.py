@@ -1,6 +1,7 @@
 """identify: Θ from recorded inclination and effort against the simulator's true parameters."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from vdi_controller.parameters import CONTROLLER_SCHEMA
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams
 
+CONFIG = Path(__file__).resolve().parents[3] / 'config'
 QUIET = {'accel_noise_density': 0.0, 'gyro_noise_density': 0.0}
 
 
@@ -125,7 +127,9 @@ def test_learned_file_is_a_controller_parameter_file(tmp_path):
     found = identify('torque', [Recording.from_harness(result)], fixed={'K_d': 2.0})
     path = tmp_path / 'learned.yaml'
     write_learned(path, found)
-    values = CONTROLLER_SCHEMA.resolve(node_parameters([path], '/vdi/vdi_controller'))
+    # Loaded after config/vdi.yaml, whose flat gains it must override at start-up.
+    values = CONTROLLER_SCHEMA.resolve(node_parameters([CONFIG / 'vdi.yaml', path],
+                                                       '/vdi/vdi_controller'))
     assert values['torque.theta_hat_initial'] == pytest.approx(list(found.theta))
     assert values['theta_hat_initial'] == pytest.approx(list(found.theta))
     assert '95%' in path.read_text()

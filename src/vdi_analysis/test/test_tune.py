@@ -1,6 +1,7 @@
 """tune: gains for an identified plant, checked on the true plant with a seed tune never ran."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ from vdi_controller.adaptive import true_parameters
 from vdi_controller.parameters import CONTROLLER_SCHEMA
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams
+
+CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
 PRESET = {name: PRESETS['torque'][name] for name in (
     'alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
@@ -78,7 +81,9 @@ def test_command_line_writes_a_parameter_file(tmp_path):
     tuned = tmp_path / 'tuned.yaml'
     assert main(['--model', str(learned), '--effort-limit', '600', '-o', str(tuned),
                  '--seeds', '1']) == 0
-    values = CONTROLLER_SCHEMA.resolve(node_parameters([learned, tuned], '/vdi/vdi_controller'))
+    # After config/vdi.yaml, whose flat gains they override at start-up.
+    values = CONTROLLER_SCHEMA.resolve(node_parameters([CONFIG / 'vdi.yaml', learned, tuned],
+                                                       '/vdi/vdi_controller'))
     assert values['effort_limit'] == 600.0
     assert values['theta_hat_initial'] == pytest.approx(load_model(learned))
     assert values['k'] == values['torque.k'] != PRESET['k']

@@ -63,6 +63,7 @@ import sys
 
 import numpy as np
 from vdi_common.actuation import ACTUATIONS
+from vdi_controller.parameters import mode_parameter_document
 from vdi_estimator.estimate import STATUS_INVALID
 import yaml
 
@@ -246,8 +247,8 @@ def identify(mode, recordings, gravity=9.81, fixed=None, max_relative_interval=0
 
 def learned_parameters(identification):
     """Return the controller parameter file's mapping (theta_hat_initial of the mode)."""
-    return {'/**/vdi_controller': {'ros__parameters': {identification.mode: {
-        'theta_hat_initial': [float(v) for v in identification.theta]}}}}
+    return mode_parameter_document(identification.mode,
+                                   {'theta_hat_initial': list(identification.theta)})
 
 
 def report_lines(identification):

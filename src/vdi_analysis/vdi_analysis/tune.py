@@ -41,6 +41,7 @@ import numpy as np
 from vdi_analysis.batch_harness import run_batch
 from vdi_analysis.harness import Scenario
 from vdi_analysis.parameter_files import node_parameters
+from vdi_controller.parameters import mode_parameter_document
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams
 import yaml
@@ -170,11 +171,10 @@ def load_model(path):
 
 
 def tuned_parameters(candidate):
-    """Return the parameter file's mapping of the candidate (the torque preset)."""
+    """Return the parameter file's mapping of the candidate (torque preset and flat gains)."""
     names = ('alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
              'effort_limit')
-    return {'/**/vdi_controller': {'ros__parameters': {'torque': {
-        name: candidate.controller[name] for name in names}}}}
+    return mode_parameter_document('torque', {name: candidate.controller[name] for name in names})
 
 
 def figures_line(label, candidate):

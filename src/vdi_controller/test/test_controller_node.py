@@ -394,6 +394,34 @@ def test_reset_restores_theta_hat_initial(make_rig):
     assert rig.efforts[-1].effort == 0.0
 
 
+def test_save_learned_writes_theta_hat_and_the_next_run_starts_from_it(make_rig, tmp_path):
+    path = tmp_path / 'learned.yaml'
+    rig = make_rig([QUIET, ('learned_file', str(path))])
+    rig.connect()
+    for k in range(30):
+        rig.answer(swaying(k))
+    learned = list(rig.node._controller.theta_hat)
+    assert any(learned)   # the adaptation moved
+    client = rig.probe.create_client(Trigger, '/vdi/controller/save_learned')
+    future = client.call_async(Trigger.Request())
+    rig.spin_until(future.done, 'controller/save_learned response')
+    assert future.result().success, future.result().message
+    # A new controller started with config/vdi.yaml and that file starts from it.
+    second = make_rig(cli_args=['--ros-args', '--params-file', str(CONFIG / 'vdi.yaml'),
+                                '--params-file', str(path)])
+    assert second.parameter('theta_hat_initial') == learned
+    assert list(second.node._controller.theta_hat) == learned
+
+
+def test_save_learned_without_a_file_is_refused(make_rig):
+    rig = make_rig([QUIET])
+    client = rig.probe.create_client(Trigger, '/vdi/controller/save_learned')
+    rig.spin_until(client.service_is_ready, 'controller/save_learned')
+    future = client.call_async(Trigger.Request())
+    rig.spin_until(future.done, 'controller/save_learned response')
+    assert not future.result().success and 'learned_file' in future.result().message
+
+
 def test_disabled_holds_zero_effort(make_rig):
     rig = make_rig([QUIET])
     rig.connect()

@@ -54,11 +54,12 @@ from vdi_common.stamps import to_seconds
 from vdi_controller.adaptive import ControlOutput, STATUS_ACTIVE, STATUS_FALLEN
 from vdi_controller.adaptive import STATUS_HOLD, STATUS_STALE_INPUT
 from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA, LAW_PARAMETERS
-from vdi_controller.parameters import MODE_PARAMETERS
-from vdi_controller.presets import PRESETS
+from vdi_controller.parameters import mode_parameter_document, MODE_PARAMETERS
+from vdi_controller.presets import PRESETS, THETA_HAT_ORDER
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_OK
 from vdi_estimator.inclination import INCLINATION_FIELDS
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination
+import yaml
 
 # Sensor-data QoS, but 1 s deep at 1 kHz: the default depth of 5 drops under a stall.
 INPUT_DEPTH = 1000
@@ -117,6 +118,7 @@ class ControllerNode(Node):
             Inclination, 'inclination', self._on_inclination, sensor_data_qos(INPUT_DEPTH),
             event_callbacks=quiet_subscription())
         self.create_service(Trigger, 'controller/reset', self._on_reset)
+        self.create_service(Trigger, 'controller/save_learned', self._on_save_learned)
         self._diagnostics = DiagnosticsPublisher(self, self._report)
         self.add_pre_set_parameters_callback(self._load_mode_presets)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -194,6 +196,30 @@ class ControllerNode(Node):
                             f'{list(self._controller.theta_hat)}'
                             + ('; FALLEN cleared' if was_fallen else ''))
         self.get_logger().info(response.message)
+        return response
+
+    def _on_save_learned(self, request, response):
+        path = self._table.values['learned_file']
+        mode = self._table.values['mode']
+        theta_hat = list(self._controller.theta_hat)
+        response.success = False
+        if not path:
+            response.message = 'learned_file is empty: set it to the file to write'
+        else:
+            try:
+                with open(path, 'w') as stream:
+                    stream.write(f'# theta_hat of vdi_controller ({mode} mode, '
+                                 f'{THETA_HAT_ORDER[mode]}), saved by controller/save_learned; '
+                                 f'load after config/vdi.yaml, for a run in {mode} mode\n')
+                    yaml.safe_dump(mode_parameter_document(
+                        mode, {'theta_hat_initial': theta_hat}, self.get_name()), stream,
+                        default_flow_style=None, sort_keys=False)
+                response.success = True
+                response.message = f'{mode} theta_hat {theta_hat} written to {path}'
+            except OSError as error:
+                response.message = f'cannot write {path}: {error.strerror}'
+        (self.get_logger().info if response.success else self.get_logger().warning)(
+            f'save_learned: {response.message}')
         return response
 
     # Outputs.

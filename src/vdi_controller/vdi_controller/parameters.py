@@ -76,8 +76,24 @@ def _rows():
         Parameter('enabled', True, 'act on inclinations; false: HOLD with effort 0'),
         Parameter('forward_command_topic', '', 'also publish the effort there as '
                   'std_msgs/Float64MultiArray (ros2_control effort controller); empty: off'),
+        Parameter('learned_file', '', 'where controller/save_learned writes the adaptation '
+                  'theta_hat as a parameter file that starts the next run from it; empty: the '
+                  'service refuses'),
     ]
     return rows
+
+
+def mode_parameter_document(mode, values, node='vdi_controller'):
+    """
+    Return a controller parameter file (mapping) that sets mode parameters {name: value} of mode.
+
+    Each is set as the mode's preset (taken at a switch to the mode) and as the flat parameter
+    (taken at start-up, over config/vdi.yaml's when loaded after it): a file for runs in mode.
+    """
+    def plain():   # fresh lists each time: rcl's YAML parser refuses aliases
+        return {name: [float(v) for v in value] if isinstance(value, (list, tuple)) else value
+                for name, value in values.items()}
+    return {f'/**/{node}': {'ros__parameters': {**plain(), mode: plain()}}}
 
 
 def controller_arguments(values, preset=None):
