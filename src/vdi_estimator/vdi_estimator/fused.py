@@ -51,13 +51,13 @@ variances and is ignored).
 """
 
 from dataclasses import dataclass
-from dataclasses import replace
 import math
 
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
 from vdi_estimator.estimate import ESTIMATE_FIELDS
+from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
@@ -73,12 +73,34 @@ _SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
 _MIN_VARIANCE = 1e-12
 # States corrected at a jump (the others are consider states there).
 _KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
+
+
+def _consider_masks(size, jump):
+    """
+    Return the masks (2, n) of the state and (2, n, n) of the covariance updates of both models.
+
+    Consider (Schmidt) states keep their means while their covariance stays consistent:
+    P -= s k kᵀ - s k_c k_cᵀ with k_c the gain of the consider states, i.e. the entries of two
+    consider states keep their values. They are b_g in the moving model, and every state but θ
+    and g̃ at a jump.
+    """
+    keep = np.ones((2, size))
+    if jump:
+        keep[:] = _KEEP_JUMP[:size]
+    else:
+        keep[1, GYRO_BIAS] = 0.0
+    held = 1.0 - keep
+    return keep, 1.0 - held[:, :, None] * held[:, None, :]
+
+
+# _CONSIDER[size][jump]: the masks of _consider_masks
+_CONSIDER = {size: (_consider_masks(size, False), _consider_masks(size, True))
+             for size in (7, 8, 9)}
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
-# Entries that _combine mixes: states θ, ω, ω̇, g̃, b_g; the variances of θ, ω, g̃, b_g.
-_MIX_STATES = np.array([THETA, OMEGA, OMEGA_DOT, G_TILDE, GYRO_BIAS])
-_MIX_VARIANCES = np.array([THETA, OMEGA, G_TILDE, GYRO_BIAS])
+# ω and b_g, the states of the gyro's row, as a slice
+_RATE_STATES = slice(OMEGA, GYRO_BIAS + 1, GYRO_BIAS - OMEGA)
 
 
 @dataclass(frozen=True)
@@ -223,7 +245,7 @@ class FusedEstimator:
                           float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
-        return replace(closed, **self._step(
+        return Estimate(closed.status, closed.message, **self._step(
             float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
             closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
             closed.beta_variance))
@@ -470,23 +492,21 @@ class FusedEstimator:
 
     def _combine(self):
         """Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix)."""
-        mu = self._mu
-        (t0, w0, a0, g0, b0), (t1, w1, a1, g1, b1) = self._x[:, _MIX_STATES].tolist()
-        (ptt0, pww0, pgg0, pbb0), (ptt1, pww1, pgg1, pbb1) = \
-            self._p[:, _MIX_VARIANCES, _MIX_VARIANCES].tolist()
+        mu0, mu1 = self._mu
+        x0, x1 = self._x.tolist()
+        p0, p1 = np.diagonal(self._p, axis1=1, axis2=2).tolist()
         out = []
-        for mean0, mean1, var0, var1 in ((t0, t1, ptt0, ptt1), (w0, w1, pww0, pww1),
-                                         (g0, g1, pgg0, pgg1), (b0, b1, pbb0, pbb1)):
+        for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS):
             # the mixture's variance: mean of the variances plus spread of the means
-            mean = mu[0] * mean0 + mu[1] * mean1
-            out += (mean, mu[0] * var0 + mu[1] * var1 + mu[0] * mu[1] * (mean0 - mean1) ** 2)
+            mean0, mean1 = x0[i], x1[i]
+            out += (mu0 * mean0 + mu1 * mean1,
+                    mu0 * p0[i] + mu1 * p1[i] + mu0 * mu1 * (mean0 - mean1) ** 2)
         theta, var_theta, omega, var_omega, g_tilde, var_g, bias, var_bias = out
-        gains, variances = list(self._gains), list(self._gain_variances)
-        for i, state in enumerate(range(RATE_GAIN, self._size)):
-            gains[i] = mu[0] * self._x[0, state] + mu[1] * self._x[1, state]
-            variances[i] = mu[0] * self._p[0, state, state] + mu[1] * self._p[1, state, state]
-        return (theta, omega, mu[0] * a0 + mu[1] * a1, g_tilde, var_theta, var_omega, var_g,
-                bias, var_bias, tuple(gains), tuple(variances))
+        gains = tuple(mu0 * x0[i] + mu1 * x1[i] for i in range(RATE_GAIN, self._size))
+        variances = tuple(mu0 * p0[i] + mu1 * p1[i] for i in range(RATE_GAIN, self._size))
+        return (theta, omega, mu0 * x0[OMEGA_DOT] + mu1 * x1[OMEGA_DOT], g_tilde, var_theta,
+                var_omega, var_g, bias, var_bias, gains + self._gains[len(gains):],
+                variances + self._gain_variances[len(variances):])
 
     def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
         """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
@@ -496,8 +516,8 @@ class FusedEstimator:
         if gyro is not None:
             rate, variance = gyro
             ph = p[:, :, OMEGA] + p[:, :, GYRO_BIAS]
-            (a0, b0), (a1, b1) = ph[:, (OMEGA, GYRO_BIAS)].tolist()
-            (w0, c0), (w1, c1) = x[:, (OMEGA, GYRO_BIAS)].tolist()
+            (a0, b0), (a1, b1) = ph[:, _RATE_STATES].tolist()
+            (w0, c0), (w1, c1) = x[:, _RATE_STATES].tolist()
             misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
                               (rate - w0 - c0, rate - w1 - c1), False)
         ph = p[:, :, OMEGA_DOT].copy()
@@ -545,23 +565,12 @@ def _correct(x, p, ph, s, nu, jump):
     """
     Apply one scalar measurement to both models in place; return their nu^2 / s + log s.
 
-    ph = P hᵀ (2, 7), s = h P hᵀ + r and nu the innovations (pairs of floats). Consider
-    (Schmidt) states keep their means while their covariance stays consistent:
-    P -= s k kᵀ - s k_c k_cᵀ with k_c the gain of the consider states. They are b_g in the moving
-    model, and every state but θ and g̃ at a jump.
+    ph = P hᵀ (2, n), s = h P hᵀ + r and nu the innovations (pairs of floats); the consider
+    states (see _consider_masks) are those of a jump or not.
     """
     (s0, s1), (n0, n1) = s, nu
-    scale = np.array(((s0, n0), (s1, n1)))
-    k = ph / scale[:, :1]
-    p -= k[:, :, None] * ph[:, None, :]
-    if jump:
-        keep = _KEEP_JUMP[:k.shape[1]]
-        x += k * keep * scale[:, 1:]
-        k_held = k * (1.0 - keep)
-        p += (np.array((s0, s1))[:, None, None] * k_held[:, :, None]) * k_held[:, None, :]
-    else:
-        x += k * scale[:, 1:]
-        k_bias = float(k[1, GYRO_BIAS])
-        x[1, GYRO_BIAS] -= k_bias * n1
-        p[1, GYRO_BIAS, GYRO_BIAS] += s1 * k_bias * k_bias
+    k = ph / np.array(((s0,), (s1,)))
+    keep, mask = _CONSIDER[k.shape[1]][jump]
+    x += k * np.array(((n0,), (n1,))) * keep
+    p -= k[:, :, None] * ph[:, None, :] * mask
     return n0 * n0 / s0 + math.log(s0), n1 * n1 / s1 + math.log(s1)
