@@ -44,10 +44,11 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
-acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
-closed form's (its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is
-taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
-variances and is ignored).
+acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇,
+g̃, and their variances from the IMM covariance; β and beta_variance are the closed form's (its
+GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is taken as independent
+between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances and is
+ignored).
 """
 
 from dataclasses import dataclass
@@ -56,8 +57,8 @@ import math
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
-from vdi_estimator.estimate import ESTIMATE_FIELDS
 from vdi_estimator.estimate import Estimate
+from vdi_estimator.estimate import ESTIMATE_FIELDS
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
 from vdi_estimator.estimate import STATUS_INVALID
