@@ -48,7 +48,7 @@
 
 /**/vdi_estimator:
   ros__parameters:
-    mode: closed_form          # closed_form | fused
+    mode: fused                # fused | closed_form (the paper's, sample by sample)
     actuation: torque          # none | torque | acceleration: what the commands on effort are
     effort_wait: 0.05          # s a set waits for the effort answering the previous one
     centripetal_source: accelerometers   # accelerometers | gyro

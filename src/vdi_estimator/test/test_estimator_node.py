@@ -30,6 +30,7 @@ from vdi_estimator.imu_wire import CDR_LE, imu_values, NotLittleEndianCdr, read_
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA
 from vdi_msgs.msg import EffortCommand
 
+DEFAULTS = ESTIMATOR_SCHEMA.defaults()
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
 
@@ -50,8 +51,9 @@ def bench_factory():
 
 def pure_estimates(samples, **options):
     """Return what the pure estimator gives for the samples, as the node feeds it."""
-    estimator = make_estimator(options.pop('mode', 'closed_form'), geometry=(2.0, 0.25),
-                               **options)
+    # The node's defaults unless given: told the efforts of a torque plant (none come here).
+    options = {'mode': DEFAULTS['mode'], 'actuation': DEFAULTS['actuation'], **options}
+    estimator = make_estimator(options.pop('mode'), geometry=(2.0, 0.25), **options)
     out = []
     for sample in samples:
         t = stamp_seconds(sample.stamp())
@@ -330,7 +332,8 @@ def test_gyro_silent_gives_degraded_after_gyro_timeout_then_recovers(bench_facto
 
 
 def test_gyro_never_seen_gives_degraded_without_rate(bench_factory):
-    bench = bench_factory([('gyro_timeout', 0.05)])
+    # The closed form's rule (fused carries a rate from the accelerometers, with its variance).
+    bench = bench_factory([('gyro_timeout', 0.05), ('mode', 'closed_form')])
     bench.feed(bench.samples(20), ('front', 'rear'), lagging=True)
     assert len(bench.inclinations) == 20
     assert {(m.status, m.status_message) for m in bench.inclinations} == {
@@ -475,7 +478,7 @@ def test_diagnostics_report_rates_and_status(bench_factory):
         bench.spin_for(PERIOD)
     status, values = bench.next_diagnostics()
     assert status.level == DiagnosticStatus.OK, status.message
-    assert values['mode'] == 'closed_form' and values['status'] == 'OK'
+    assert values['mode'] == DEFAULTS['mode'] and values['status'] == 'OK'
     assert 20.0 < float(values['inclination rate (Hz)']) < 150.0
     assert int(values['sets published']) == len(bench.inclinations)
 
@@ -601,7 +604,7 @@ def test_bad_run_time_parameter_is_rejected_with_reason(bench_factory, name, val
 
 
 def test_mode_fused_is_accepted_when_available_else_rejected(bench_factory):
-    bench = bench_factory()
+    bench = bench_factory([('mode', 'closed_form')])
     result = bench.node.set_parameters([Parameter('mode', value='fused')])[0]
     try:
         make_estimator('fused', geometry=(2.0, 0.25))
@@ -614,7 +617,7 @@ def test_mode_fused_is_accepted_when_available_else_rejected(bench_factory):
     # The node's output is the fused estimator's (of the default actuation), sample for
     # sample, and not the closed form's.
     assert_same(bench.inclinations, pure_estimates(samples, mode='fused', actuation='torque'))
-    closed = pure_estimates(samples)
+    closed = pure_estimates(samples, mode='closed_form')
     assert not np.allclose([m.theta for m in bench.inclinations], [e.theta for e in closed])
     assert bench.node._report()[2]['mode'] == 'fused'
 

@@ -22,7 +22,6 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
 from vdi_common.mounting import rotation_matrix
 from vdi_common.testing import private_domain
-from vdi_estimator import make_estimator
 from vdi_estimator.estimate import STATUS_DEGRADED
 from vdi_estimator.estimator_node import EstimatorNode
 from vdi_estimator.mounting_check import MSG_MOUNTING
@@ -115,7 +114,6 @@ def test_rotated_readings_give_the_unrotated_inclination(bench, noise):
     covariances = [np.diag([1.1e-4, 1.3e-4, 1.2e-4])] * 2 + [np.diag([3.0e-6, 3.4e-6, 3.8e-6])]
     bench.feed(bench.samples(3))
     # The reference starts from the node's own state (beta is filtered: it remembers).
-    assert type(bench.node._estimator) is type(make_estimator('closed_form', geometry=(2, 0.25)))
     expected = copy.deepcopy(bench.node._estimator)
     for rotations in acceptance_sets():
         # Set at run time: applies from the next message.

@@ -59,7 +59,8 @@ def check_estimator_parameters(values):
 ESTIMATOR_SCHEMA = Schema([
     *SHARED_PARAMETERS,
     *mounting_parameters(read_only=False),
-    Parameter('mode', 'closed_form', 'estimator: closed form (paper) or fused',
+    Parameter('mode', 'fused', 'estimator: fused (closed-form immunity, gyro quietness) or the '
+              "paper's closed form",
               choices=ESTIMATOR_MODES),
     Parameter('centripetal_source', 'accelerometers',
               'where the centripetal term l omega^2 of g_tilde cos(theta) comes from',
