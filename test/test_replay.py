@@ -1,11 +1,11 @@
 """
 A recorded demo run, replayed into a fresh estimator and reprocessed offline, gives it back.
 
-One demo run (torque, 10 deg, 3 s) is recorded with its sensor topics; `play --rate 0` sends
-those into a new estimator_node (closed form, config/vdi.yaml) and `reprocess` runs the
-estimator's pure modules over the same bag. Same samples, same synchronization, same
-arithmetic: both must give the recorded inclination back sample for sample, to rounding
-(1e-12; the batch of reprocess is the same operator-only code as update).
+One demo run (torque, 10 deg, 3 s) is recorded with its sensor topics and efforts; `play
+--rate 0` sends those into a new estimator_node (config/vdi.yaml: the fused estimator, told the
+efforts) and `reprocess` runs the estimator's pure modules over the same bag. Same samples, same
+efforts, same synchronization, same arithmetic: both must give the recorded inclination back
+sample for sample, to rounding (1e-12; the batch of reprocess is the same code as update).
 """
 
 import re
@@ -19,6 +19,7 @@ from vdi_common.testing import executable_path
 from vdi_msgs.msg import Inclination
 
 SENSOR_TOPICS = ('/vdi/imu/front', '/vdi/imu/rear', '/vdi/gyro')
+PLAYED = (*SENSOR_TOPICS, '/vdi/effort')
 FIELDS = ('theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta', 'theta_variance',
           'theta_dot_variance', 'g_tilde_variance')
 ANGLE_DEG, DURATION = 10.0, 3.0
@@ -74,7 +75,7 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     assert probe.wait_until(lambda: replayed.subscription.get_publisher_count() == 1,
                             30.0), estimator.output
     player = processes([str(executable_path('vdi_bringup', 'play')), str(bag), '--rate', '0',
-                        '--topics', *SENSOR_TOPICS], 'play')
+                        '--topics', *PLAYED], 'play')
     assert player.wait(timeout=60) == 0, player.output
     # The bag (about 300 samples per topic) is shorter than the estimator's queue (1000): a
     # best-effort reader that lags cannot lose any of it (longer bags: --pace-by inclination);
@@ -93,7 +94,7 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
 
     result = subprocess.run(
         [str(executable_path('vdi_analysis', 'reprocess')), str(bag), '-o',
-         str(tmp_path / 'reprocessed'), '--params-file', str(CONFIG), '--mode', 'closed_form'],
+         str(tmp_path / 'reprocessed'), '--params-file', str(CONFIG)],
         env=ros_env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     offline = inclination_table(

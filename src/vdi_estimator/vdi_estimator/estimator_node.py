@@ -32,8 +32,8 @@ unmatched and overflowing samples are dropped and counted per reason. When both
 accelerometers jump back by more than `max_future` (a restarted simulator, a looped bag), the
 synchronizer and the estimator start afresh.
 
-Effort: the commands on `effort` (vdi_msgs/EffortCommand, the controller's output, reliable
-depth 10) of the configured `actuation` are kept (`applied_effort.EffortHistory`); each set is
+Effort: the commands on `effort` (vdi_msgs/EffortCommand, the controller's output, reliable,
+depth `queue_depth`) of the configured `actuation` are kept (`applied_effort.EffortHistory`); each set is
 estimated with the newest one stamped before it, the effort the plant held over the interval
 (the fused estimator models its steps; the closed form ignores it). Commands of another mode or
 not finite are rejected, counted and warned about. While the effort has a publisher, a set waits
@@ -150,8 +150,9 @@ class EstimatorNode(Node):
 
         depth = values['queue_depth']
         self._publisher = self.create_publisher(Inclination, 'inclination', depth)
+        # Reliable and as deep as the inputs: a replay sends the efforts as fast as the samples.
         self._effort_subscription = self.create_subscription(
-            EffortCommand, 'effort', self._on_effort, 10, event_callbacks=quiet_subscription())
+            EffortCommand, 'effort', self._on_effort, depth, event_callbacks=quiet_subscription())
         self._subscriptions_by_source = {
             source: self.create_subscription(
                 Imu, TOPICS[source],
