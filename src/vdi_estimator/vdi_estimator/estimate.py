@@ -161,11 +161,11 @@ def specific_force(theta, theta_variance, g_tilde, g_tilde_variance):
 
 @dataclass(frozen=True)
 class GravityTuning:
-    """Base-acceleration model and regime switching of GravityAngleFilter."""
+    """Base-acceleration models and regime switching of GravityAngleFilter."""
 
     start_accel_sd: float = 10.0      # m/s^2, bound of the sd of a_h at a start
     start_beta_sd: float = 0.5        # rad, prior sd of β at a start (a body starts near upright)
-    still_accel_sd: float = 0.02      # m/s^2, stationary sd of a_h on a still base
+    still_accel_sd: float = 0.02      # m/s^2, stationary sd of a_h (or its model residual), still
     still_accel_time: float = 1.0     # s, its correlation time
     accel_walk: float = 0.01          # (m/s^2)^2/s, random walk of a_h while the base moves
     accel_time: float = 100.0         # s, mean-reversion time of a_h while the base moves
@@ -177,6 +177,10 @@ class GravityTuning:
     probability_floor: float = 1e-3   # neither model is ruled out (keeps its own state)
     branch_floor: float = 1e-9        # a sign-of-φ branch less likely than this is dropped
     max_gap: float = 0.5              # s, longer gaps (or a stamp that did not increase) restart
+    force_gain_sd: float = 0.1        # 1/kg, prior sd of the force gain G_F (1 / total mass)
+    lever_gain_sd: float = 2.0        # m, prior sd of the lever gain G_ψ (r_C m / total mass)
+    force_memory: float = 300.0       # s, forgetting time of the force model's data
+    force_select_sigmas: float = 5.0  # |ψ| in its noise sd from which a sample teaches G_ψ
 
 
 # Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: about 1 µg
@@ -191,38 +195,51 @@ class GravityAngleFilter:
     """
     The body's angle β to gravity: propagated with the gyro, anchored by the specific force at O.
 
-    State x = [β, b, a_h]: β̇ = ω − b exactly, whatever the base does (ω the body rate given, b a
-    residual gyro bias, a random walk). The measurement is the specific force at O in body axes,
-    (S, C) = (g̃ sin θ, g̃ cos θ) of the closed form, which with a_z = 0 is f_O rotated by β:
+    State x = [β, b, a]: β̇ = ω − b exactly, whatever the base does (ω the body rate given, b a
+    residual gyro bias, a random walk), a the base acceleration a_h. The measurement is the
+    specific force at O in body axes, (S, C) = (g̃ sin θ, g̃ cos θ) of the closed form, which with
+    a_z = 0 is f_O rotated by β:
 
         S = g sin β − a_h cos β,   C = g cos β + a_h sin β.
 
     Its world-vertical part S sin β + C cos β = g tells β with sensitivity g̃ sin φ: none at
-    φ = 0. Its world-horizontal part C sin β − S cos β = a_h tells β with sensitivity g only if
-    a_h is modelled. Two models of a_h run as an IMM (model probabilities from the likelihood of
-    the 2-D innovation, Markov switching rates in `tuning`):
+    φ = 0. Its world-horizontal part C sin β − S cos β = a_h tells β with sensitivity g at every
+    φ, if a_h is known. Two models of a_h run as an IMM (model probabilities from the likelihood
+    of the 2-D innovation, Markov switching rates in `tuning`):
 
-    - still base: a_h small and mean-reverting (`still_accel_sd`, `still_accel_time`): a
-      complementary filter of the gyro against θ, time constant about 20 s;
+    - still base: a_h = u + e, e small and mean-reverting (`still_accel_sd`, `still_accel_time`):
+      a complementary filter of the gyro against θ + atan(u / g). u = 0 unless the base force F
+      is given (acceleration mode, `update(force=...)`), where u = G_F F + G_ψ ψ with
+      ψ = ω² sin β − ω̇ cos β. With a rigid body on a base driven by F alone (base of any mass M,
+      body of mass m, its centre of mass at r_C), (M + m) a_h + m r_C (ω̇ cos β − ω² sin β) = F:
+      G_F = 1 / (M + m), G_ψ = m r_C / (M + m), learned online (see below), no plant parameter
+      given. The noise ω̇ shares with S (the l ω̇ term) is part of the innovation covariance;
     - moving base: a_h a slow random walk (`accel_walk`, mean reversion `accel_time`) whose
       jumps (a normalized world-horizontal innovation above `jump_nis`) inflate var a_h to match;
       β is carried by the gyro and anchored by the vertical part, as far as g̃ sin φ allows.
 
-    The bias prior `bias_sd` is the residual after a calibration at rest (set_gyro_bias of the
-    estimators): in a closed loop that commands a_h itself the still model's anchor is slightly
-    wrong, and a bias learned fast from it makes the loop drift (the acceleration loop's
-    `upright` target did).
+    Force model. G_F, G_ψ are the weighted least squares fit of a_h = C sin β − S cos β at the
+    filter's β to F and ψ (forgetting time `force_memory`, a prior N(0, sd²) of
+    `force_gain_sd`, `lever_gain_sd` that is not forgotten), taken while the sign of φ is decided.
+    While a_h is large that β is anchored by the vertical part, so the fit learns from the
+    transients and holds on a steady base. ψ's noise (from ω̇) enters the fit twice, in ψ² and
+    correlated with a_h's own (the l ω̇ term): both known moments are subtracted, and only samples
+    with |ψ| above `force_select_sigmas` of its noise teach G_ψ (otherwise the correction's noise
+    would dominate). The fit's uncertainty is part of u's variance.
 
     Start (first sample, after `reset`, a gap above `max_gap`, a stamp that did not increase, or
-    an unknown rate): the still model from β = θ, the moving one from β = θ + φ with
-    |φ| = acos(g / g̃). The sign of φ is not in the readings while the DEA is steady, so a
+    an unknown rate): the still model from β = θ + atan(u / g), the moving one from β = θ + φ
+    with |φ| = acos(g / g̃). The sign of φ is not in the readings while the DEA is steady, so a
     branch (a full IMM) starts for each sign that keeps |β| < 90 deg (and one at a_h = 0 when
     |a_h| is within noise), weighted by a prior N(0, `start_beta_sd`²) on β (a body starts near
     upright) and then by the likelihood of every sample: once the DEA moves only the branch the
     gyro agrees with fits. Branches that meet merge; β and var β are the branch mixture's, so
-    they say so while the sign is undecided. The learned bias survives restarts, not `reset`.
-    A sample without a usable measurement (NaN S or C, or variances) only propagates; without a
-    usable rate β is unknown (NaN) until the next measurement.
+    they say so while the sign is undecided. The learned bias and force model survive restarts,
+    not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
+    propagates; without a usable rate β is unknown (NaN) until the next measurement.
+
+    A model is a flat tuple (β, b, a, P_ββ, P_βb, P_βa, P_bb, P_ba, P_aa), the still model's a
+    being its residual e; a branch is [log weight, still, moving, P(still), u of its still model].
     """
 
     def __init__(self, gravity, tuning=None):
@@ -231,19 +248,38 @@ class GravityAngleFilter:
         self.reset()
 
     def reset(self):
-        """Forget β and the learned gyro bias."""
+        """Forget β, the learned gyro bias and the force model."""
+        tun = self._tuning
         self._t = math.nan
         self._rate = math.nan
         self._branches = []
-        self._bias, self._bias_variance = 0.0, self._tuning.bias_sd ** 2
+        self._bias, self._bias_variance = 0.0, tun.bias_sd ** 2
+        # normal equations of the force model (M11, M12, M22, m1, m2), without the prior
+        self._normal = (0.0, 0.0, 0.0, 0.0, 0.0)
+        # G_F, G_ψ and their covariance (11, 12, 22)
+        self._gains = (0.0, 0.0, tun.force_gain_sd ** 2, 0.0, tun.lever_gain_sd ** 2)
+        self._dt_cache = (math.nan, None)
 
     @property
     def gyro_bias_estimate(self):
         """Residual gyro bias (rad/s) as currently estimated (0 before the first sample)."""
         return self._bias
 
-    def update(self, t, s, c, s_variance, c_variance, sc_covariance, rate, rate_variance):
-        """Return (β, var β) at time t from S, C, their covariance and the body rate (rad/s)."""
+    @property
+    def force_gains(self):
+        """G_F (1/kg) and G_ψ (m) of the force model as currently learned (0 before any)."""
+        return self._gains[:2]
+
+    def update(self, t, s, c, s_variance, c_variance, sc_covariance, rate, rate_variance,
+               force=None, omega_dot=math.nan, omega_dot_variance=math.nan,
+               s_omega_dot_covariance=0.0, c_omega_dot_covariance=0.0):
+        """
+        Return (β, var β) at time t from S, C, their covariance and the body rate (rad/s).
+
+        force: the base force held over the interval that ends at t (N), None if unknown or not
+        the actuation; with it, ω̇ (rad/s²), its variance and its covariances with S and C are
+        the force model's (NaN ω̇: no force model for this sample).
+        """
         tun = self._tuning
         dt = t - self._t
         self._t = t
@@ -251,46 +287,213 @@ class GravityAngleFilter:
         measured = math.isfinite(s + c + s_variance + c_variance + sc_covariance) and (
             s * s + c * c > 0.0)
         previous, self._rate = self._rate, rate if rate_ok else math.nan
+        if force is not None and math.isfinite(
+                force + omega_dot + omega_dot_variance + s_omega_dot_covariance
+                + c_omega_dot_covariance) and rate_ok:
+            omega = rate - self._bias
+            inputs = (force, omega * omega, omega_dot, omega_dot_variance,
+                      s_omega_dot_covariance, c_omega_dot_covariance)
+        else:
+            inputs = None
         if self._branches and not (0.0 < dt <= tun.max_gap and rate_ok and previous == previous):
             self._branches = []
         if not self._branches:
             if not measured:
                 return math.nan, math.nan
-            self._start(s, c, s_variance, c_variance, sc_covariance)
-        else:
-            branches = []
-            for weight, models, mu in self._branches:
-                # Trapezoid: β(t) − β(t − dt) is exact for a rate linear in time.
-                models, mu = self._predict(models, mu, dt, 0.5 * (previous + rate),
-                                           rate_variance)
-                if measured:
-                    corrected = self._correct(models, mu, s, c, s_variance, c_variance,
-                                              sc_covariance)
-                    if corrected is None:
-                        self._start(s, c, s_variance, c_variance, sc_covariance)
-                        return self._output()
-                    models, mu, log_likelihood = corrected
-                    weight += log_likelihood
-                branches.append([weight, models, mu])
-            self._branches = self._prune(branches)
-        return self._output()
+            self._start(s, c, s_variance, c_variance, sc_covariance, inputs)
+            return self._output()
+        # Trapezoid: β(t) − β(t − dt) is exact for a rate linear in time.
+        mean_rate = 0.5 * (previous + rate)
+        rate_variance = max(rate_variance, _MIN_RATE_VARIANCE)
+        constants = self._constants(dt)
+        branches = []
+        for branch in self._branches:
+            weight, mu, still, moving = self._predict(branch, constants, mean_rate,
+                                                      rate_variance)
+            u = branch[4]
+            if measured:
+                still, u, still_fit = self._correct(still, s, c, s_variance, c_variance,
+                                                    sc_covariance, inputs, False)
+                moving, _, moving_fit = self._correct(moving, s, c, s_variance, c_variance,
+                                                      sc_covariance, None, True)
+                if still_fit is None or moving_fit is None:
+                    self._start(s, c, s_variance, c_variance, sc_covariance, inputs)
+                    return self._output()
+                # model probabilities from the likelihoods (-2 log of each, up to a constant)
+                best = min(still_fit, moving_fit)
+                w_still = mu * math.exp(-0.5 * (still_fit - best))
+                w_moving = (1.0 - mu) * math.exp(-0.5 * (moving_fit - best))
+                total = w_still + w_moving
+                weight += math.log(total) - 0.5 * best
+                floor = tun.probability_floor
+                mu = min(max(w_still / total, floor), 1.0 - floor)
+            branches.append([weight, still, moving, mu, u])
+        self._branches = self._prune(branches)
+        beta, var_beta = self._output()
+        if inputs is not None and measured and len(self._branches) == 1:
+            self._learn_force_model(dt, beta, var_beta, s, c, s_variance, c_variance,
+                                    sc_covariance, inputs)
+        return beta, var_beta
+
+    def _constants(self, dt):
+        """Return the switching probabilities, decays and a_h noises over dt (cached)."""
+        cached_dt, constants = self._dt_cache
+        if dt == cached_dt:
+            return constants
+        tun = self._tuning
+        decay = math.exp(-dt / tun.accel_time)
+        still_decay = math.exp(-dt / tun.still_accel_time)
+        constants = (1.0 - math.exp(-tun.to_moving_rate * dt),
+                     1.0 - math.exp(-tun.to_still_rate * dt),
+                     still_decay, tun.still_accel_sd ** 2 * (1.0 - still_decay * still_decay),
+                     decay, 0.5 * tun.accel_walk * tun.accel_time * (1.0 - decay * decay),
+                     tun.bias_walk * dt, dt)
+        self._dt_cache = (dt, constants)
+        return constants
+
+    @staticmethod
+    def _predict(branch, constants, rate, rate_variance):
+        """Mix the branch's two models and propagate them over dt with the mean body rate."""
+        weight, still, moving, mu, u = branch
+        to_moving, to_still, still_decay, still_noise, decay, noise, walk, dt = constants
+        prior = (1.0 - to_moving) * mu + to_still * (1.0 - mu)
+        b0, g0, a0, q00, q01, q02, q11, q12, q22 = still
+        a0 += u  # the still model's residual as a_h
+        b1, g1, a1, r00, r01, r02, r11, r12, r22 = moving
+        d0, d1, d2 = b0 - b1, g0 - g1, a0 - a1
+        e00, e01, e02, e11, e12, e22 = d0 * d0, d0 * d1, d0 * d2, d1 * d1, d1 * d2, d2 * d2
+        models = []
+        # the still model's weight in the mixed start of each model, a_h's decay and noise there
+        for w, f, q, shift in (((1.0 - to_moving) * mu / prior, still_decay, still_noise, u),
+                               (to_moving * mu / (1.0 - prior), decay, noise, 0.0)):
+            spread = w * (1.0 - w)
+            beta = b1 + w * d0
+            bias = g1 + w * d1
+            a = a1 + w * d2 - shift
+            pbb = r00 + w * (q00 - r00) + spread * e00
+            pbg = r01 + w * (q01 - r01) + spread * e01
+            pba = r02 + w * (q02 - r02) + spread * e02
+            pgg = r11 + w * (q11 - r11) + spread * e11
+            pga = r12 + w * (q12 - r12) + spread * e12
+            paa = r22 + w * (q22 - r22) + spread * e22
+            # β' = β + (ω − b) dt, b' = b, a' = f a
+            models.append((beta + (rate - bias) * dt, bias, f * a,
+                           pbb + dt * (dt * pgg - 2.0 * pbg) + rate_variance * dt * dt,
+                           pbg - dt * pgg, f * (pba - dt * pga), pgg + walk, f * pga,
+                           f * f * paa + q))
+        return weight, prior, models[0], models[1]
+
+    def _correct(self, model, s, c, var_s, var_c, cov, inputs, moving):
+        """
+        Update one model with (S, C); return it, its u and -2 log-likelihood of the sample.
+
+        The log-likelihood is up to a constant common to every model and branch; it is None
+        when the innovation covariance is no longer positive definite (the caller restarts).
+        """
+        g = self._gravity
+        beta, bias, a, pbb, pbg, pba, pgg, pga, paa = model
+        sin_b, cos_b = math.sin(beta), math.cos(beta)
+        u = du = 0.0
+        if inputs is not None:
+            force, omega2, omega_dot, var_omega_dot, cov_s, cov_c = inputs
+            gain_f, gain_l, v11, v12, v22 = self._gains
+            psi = omega2 * sin_b - omega_dot * cos_b
+            u = gain_f * force + gain_l * psi
+            du = gain_l * (omega2 * cos_b + omega_dot * sin_b)
+            var_u = force * (force * v11 + 2.0 * psi * v12) + psi * psi * v22
+            # S and C predicted carry u's ω̇ noise with weights j (correlated with theirs)
+            j0 = gain_l * cos_b * cos_b
+            j1 = -gain_l * cos_b * sin_b
+            var_s += var_u * cos_b * cos_b + j0 * (j0 * var_omega_dot - 2.0 * cov_s)
+            cov += -var_u * cos_b * sin_b + j0 * j1 * var_omega_dot - cov_s * j1 - cov_c * j0
+            var_c += var_u * sin_b * sin_b + j1 * (j1 * var_omega_dot - 2.0 * cov_c)
+        acc = a + u
+        s_pred = g * sin_b - acc * cos_b
+        c_pred = g * cos_b + acc * sin_b
+        n0, n1 = s - s_pred, c - c_pred
+        # rows of H over (β, a): (h00, −cos β) and (h10, sin β)
+        h00 = c_pred - cos_b * du
+        h10 = sin_b * du - s_pred
+        if moving:
+            # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
+            # var a_h to match (covariance matching), so a_h follows within a sample.
+            nu_h = sin_b * n1 - cos_b * n0
+            spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov + sin_b * sin_b * var_c
+                      + paa + g * g * pbb)
+            if nu_h * nu_h > self._tuning.jump_nis * spread:
+                paa += nu_h * nu_h - spread
+        # P Hᵀ, one pair per state
+        k00, k01 = pbb * h00 - pba * cos_b, pbb * h10 + pba * sin_b
+        k10, k11 = pbg * h00 - pga * cos_b, pbg * h10 + pga * sin_b
+        k20, k21 = pba * h00 - paa * cos_b, pba * h10 + paa * sin_b
+        s00 = k00 * h00 - k20 * cos_b + var_s + _MIN_VARIANCE
+        s01 = k01 * h00 - k21 * cos_b + cov
+        s11 = k01 * h10 + k21 * sin_b + var_c + _MIN_VARIANCE
+        det = s00 * s11 - s01 * s01
+        if not (s00 > 0.0 and det > 1e-12 * s00 * s11):
+            return model, u, None  # lost positive definiteness (rounding on absurd readings)
+        i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+        # gains K = P Hᵀ S⁻¹
+        g00, g01 = k00 * i00 + k01 * i01, k00 * i01 + k01 * i11
+        g10, g11 = k10 * i00 + k11 * i01, k10 * i01 + k11 * i11
+        g20, g21 = k20 * i00 + k21 * i01, k20 * i01 + k21 * i11
+        updated = (beta + g00 * n0 + g01 * n1, bias + g10 * n0 + g11 * n1,
+                   a + g20 * n0 + g21 * n1,
+                   pbb - g00 * k00 - g01 * k01, pbg - g00 * k10 - g01 * k11,
+                   pba - g00 * k20 - g01 * k21, pgg - g10 * k10 - g11 * k11,
+                   pga - g10 * k20 - g11 * k21, paa - g20 * k20 - g21 * k21)
+        return updated, u, (n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
+                            + math.log(det))
+
+    def _learn_force_model(self, dt, beta, var_beta, s, c, var_s, var_c, cov, inputs):
+        """Add one sample to the force model's normal equations; solve them with the prior."""
+        tun = self._tuning
+        force, omega2, omega_dot, var_omega_dot, cov_s, cov_c = inputs
+        sin_b, cos_b = math.sin(beta), math.cos(beta)
+        a_h = c * sin_b - s * cos_b
+        weight = 1.0 / (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov + sin_b * sin_b * var_c
+                        + self._gravity ** 2 * var_beta + _MIN_VARIANCE)
+        psi = omega2 * sin_b - omega_dot * cos_b
+        forget = math.exp(-dt / tun.force_memory)
+        m11, m12, m22, r1, r2 = self._normal
+        m11 = forget * m11 + weight * force * force
+        m12 = forget * m12 + weight * force * psi
+        r1 = forget * r1 + weight * force * a_h
+        m22 *= forget
+        r2 *= forget
+        var_psi = cos_b * cos_b * var_omega_dot
+        if psi * psi > tun.force_select_sigmas ** 2 * var_psi:
+            # E[ψ²] = ψ_true² + var ψ; E[ψ a_h] has the noise term cov(ψ, a_h)
+            m22 += weight * (psi * psi - var_psi)
+            r2 += weight * (psi * a_h - cos_b * (cos_b * cov_s - sin_b * cov_c))
+        self._normal = (m11, m12, m22, r1, r2)
+        a11 = m11 + tun.force_gain_sd ** -2
+        a22 = m22 + tun.lever_gain_sd ** -2
+        det = a11 * a22 - m12 * m12
+        if det > 0.0 and a22 > 0.0:
+            v11, v12, v22 = a22 / det, -m12 / det, a11 / det
+            self._gains = (v11 * r1 + v12 * r2, v12 * r1 + v22 * r2, v11, v12, v22)
 
     def _prune(self, branches):
         """Drop the unlikely branches and those that met a likelier one; likeliest first."""
+        if len(branches) == 1:
+            branches[0][0] = 0.0
+            return branches
         branches.sort(key=lambda b: -b[0])
         top = branches[0][0]
+        floor = math.log(self._tuning.branch_floor)
         kept = []
-        for weight, models, mu in branches:
+        for branch in branches:
             # branches meet when their moving models do (the still ones always agree)
-            (beta, _, _), p = models[1]
-            if weight - top < math.log(self._tuning.branch_floor) or any(
-                    (beta - k[1][1][0][0]) ** 2 < 0.01 * (p[0][0] + k[1][1][1][0][0])
-                    for k in kept):
+            moving = branch[2]
+            if branch[0] - top < floor or any(
+                    (moving[0] - k[2][0]) ** 2 < 0.01 * (moving[3] + k[2][3]) for k in kept):
                 continue
-            kept.append([weight - top, models, mu])
+            branch[0] -= top
+            kept.append(branch)
         return kept
 
-    def _start(self, s, c, var_s, var_c, cov):
+    def _start(self, s, c, var_s, var_c, cov, inputs):
         tun = self._tuning
         g = self._gravity
         g2 = s * s + c * c
@@ -309,116 +512,36 @@ class GravityAngleFilter:
         var_a = min(tun.start_accel_sd ** 2, g2 * var_g / (magnitude * magnitude))
         slope = g / g2  # dφ/da
         bias, var_bias = self._bias, self._bias_variance
-        still = ([theta, bias, 0.0],
-                 [[var_theta, 0.0, 0.0], [0.0, var_bias, 0.0], [0.0, 0.0, 0.0]])
-        moving_p = [[var_theta + slope * slope * var_a, 0.0, slope * var_a],
-                    [0.0, var_bias, 0.0], [slope * var_a, 0.0, var_a]]
+        # the still model on the force model's a_h (0 without one)
+        u = 0.0
+        if inputs is not None:
+            force, omega2, omega_dot = inputs[:3]
+            gain_f, gain_l = self._gains[:2]
+            u = gain_f * force + gain_l * (omega2 * math.sin(theta) - omega_dot * math.cos(theta))
+        still = (theta + math.atan2(u, g), bias, 0.0, var_theta, 0.0, 0.0, var_bias, 0.0, 0.0)
         # Model probabilities: the stationary ones of the switching, times the likelihood of g̃:
         # g̃ − g ~ N(0, var g̃) on a still base; with a_h ~ N(0, σ²) the excess a_h² / 2g has
         # mean σ² / 2g and variance σ⁴ / 2g² on a moving one.
-        excess = g_tilde - g
+        excess = g_tilde - math.hypot(g, u)
         spread = tun.start_accel_sd ** 2 / (2.0 * g)
         moving_var = var_g + 2.0 * spread * spread
         misfit = (excess * excess / var_g + math.log(var_g)
                   - (excess - spread) ** 2 / moving_var - math.log(moving_var))
         odds = tun.to_still_rate / tun.to_moving_rate * math.exp(-0.5 * min(misfit, 700.0))
-        mu = (odds / (odds + 1.0), 1.0 / (odds + 1.0))
+        mu = odds / (odds + 1.0)
+        moving_p = (var_theta + slope * slope * var_a, 0.0, slope * var_a, var_bias, 0.0, var_a)
         # The sign of φ is not in one sample: a branch for each sign that leaves the body above
         # the ground; the gyro tells them apart as soon as the DEA moves (see _prune).
-        self._branches = []
+        branches = []
         for a in candidates:
-            phi = math.atan2(a, g)
-            beta = theta + phi
+            beta = theta + math.atan2(a, g)
             if abs(beta) < 0.5 * math.pi:
-                moving = ([beta, bias, a], [row[:] for row in moving_p])
                 # a body starts near upright: prior N(0, start_beta_sd²) on β
                 prior = -0.5 * (beta / tun.start_beta_sd) ** 2
-                self._branches.append([prior, [still, moving], mu])
-        if not self._branches:
-            self._branches.append([0.0, [still, ([theta, bias, 0.0], moving_p)], mu])
-        self._branches = self._prune(self._branches)
-
-    def _predict(self, models, mu, dt, rate, rate_variance):
-        """Mix the two models and propagate them over dt with the mean body rate."""
-        tun = self._tuning
-        mu_still, mu_moving = mu
-        to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
-        to_still = 1.0 - math.exp(-tun.to_still_rate * dt)
-        prior = ((1.0 - to_moving) * mu_still + to_still * mu_moving,
-                 to_moving * mu_still + (1.0 - to_still) * mu_moving)
-        (x0, p0), (x1, p1) = models
-        dx = [u - v for u, v in zip(x0, x1)]
-        decay = math.exp(-dt / tun.accel_time)
-        still_decay = math.exp(-dt / tun.still_accel_time)
-        accel_noise = (tun.still_accel_sd ** 2 * (1.0 - still_decay * still_decay),
-                       0.5 * tun.accel_walk * tun.accel_time * (1.0 - decay * decay))
-        models = []
-        # weight of the still model in the mixed start of model j, and a_h's decay in model j
-        for j, (w0, f) in enumerate((((1.0 - to_moving) * mu_still / prior[0], still_decay),
-                                     (to_moving * mu_still / prior[1], decay))):
-            w1 = 1.0 - w0
-            spread = w0 * w1
-            (b, g, a) = [w0 * u + w1 * v for u, v in zip(x0, x1)]
-            ((pbb, pbg, pba), (_, pgg, pga), (_, _, paa)) = [
-                [w0 * u + w1 * v + spread * di * dk for u, v, dk in zip(r0, r1, dx)]
-                for r0, r1, di in zip(p0, p1, dx)]
-            # β' = β + (ω − b) dt, b' = b, a' = f a
-            pbb += dt * (dt * pgg - 2.0 * pbg) + max(rate_variance, _MIN_RATE_VARIANCE) * dt * dt
-            pbg -= dt * pgg
-            pba = f * (pba - dt * pga)
-            pga *= f
-            paa = f * f * paa + accel_noise[j]
-            pgg += tun.bias_walk * dt
-            models.append(([b + (rate - g) * dt, g, f * a],
-                           [[pbb, pbg, pba], [pbg, pgg, pga], [pba, pga, paa]]))
-        return models, prior
-
-    def _correct(self, models, mu, s, c, var_s, var_c, cov):
-        """
-        Update both models with (S, C); return them, their probabilities and the likelihood.
-
-        The log-likelihood of the sample is up to a constant common to every branch. None when
-        an innovation covariance is no longer positive definite (the caller restarts).
-        """
-        tun = self._tuning
-        g = self._gravity
-        updated, likelihood = [], []
-        for j, ((b, bias, a), p) in enumerate(models):
-            sin_b, cos_b = math.sin(b), math.cos(b)
-            s_pred = g * sin_b - a * cos_b
-            c_pred = g * cos_b + a * sin_b
-            n0, n1 = s - s_pred, c - c_pred
-            if j:
-                # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
-                # var a_h to match (covariance matching), so a_h follows within a sample.
-                nu_h = sin_b * n1 - cos_b * n0
-                spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov
-                          + sin_b * sin_b * var_c + p[2][2] + g * g * p[0][0])
-                if nu_h * nu_h > tun.jump_nis * spread:
-                    p[2][2] += nu_h * nu_h - spread
-            # rows of H over (β, a): (C, −cos β) and (−S, sin β); P Hᵀ for each state
-            ph = [(pr[0] * c_pred - pr[2] * cos_b, -pr[0] * s_pred + pr[2] * sin_b) for pr in p]
-            s00 = ph[0][0] * c_pred - ph[2][0] * cos_b + var_s + _MIN_VARIANCE
-            s01 = ph[0][1] * c_pred - ph[2][1] * cos_b + cov
-            s11 = -ph[0][1] * s_pred + ph[2][1] * sin_b + var_c + _MIN_VARIANCE
-            det = s00 * s11 - s01 * s01
-            if not (s00 > 0.0 and det > 1e-12 * s00 * s11):
-                return None  # lost positive definiteness (rounding on absurd readings)
-            i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-            gain = [(u * i00 + v * i01, u * i01 + v * i11) for u, v in ph]
-            x = [v + k0 * n0 + k1 * n1 for v, (k0, k1) in zip((b, bias, a), gain)]
-            p = [[pr[m] - k0 * ph[m][0] - k1 * ph[m][1] for m in range(3)]
-                 for pr, (k0, k1) in zip(p, gain)]
-            updated.append((x, p))
-            # -2 log-likelihood of the sample
-            likelihood.append(n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
-                              + math.log(det))
-        best = min(likelihood)
-        weights = [m * math.exp(-0.5 * (v - best)) for m, v in zip(mu, likelihood)]
-        total = weights[0] + weights[1]
-        still, moving = (max(w / total, tun.probability_floor) for w in weights)
-        return (updated, (still / (still + moving), moving / (still + moving)),
-                math.log(total) - 0.5 * best)
+                branches.append([prior, still, (beta, bias, a, *moving_p), mu, u])
+        if not branches:
+            branches.append([0.0, still, (theta, bias, 0.0, *moving_p), mu, u])
+        self._branches = self._prune(branches)
 
     def _output(self):
         """
@@ -427,20 +550,24 @@ class GravityAngleFilter:
         While the sign of φ is undecided the mean lies between the branches and the variance
         covers both: β is honestly unknown to ± |φ| there.
         """
-        weights = [math.exp(w) for w, _, _ in self._branches]
+        if len(self._branches) == 1:
+            _, still, moving, mu, _ = self._branches[0]
+            beta, var_beta = _mixture(still, moving, mu, 0, 3)
+            self._bias, self._bias_variance = _mixture(still, moving, mu, 1, 6)
+            return beta, var_beta
+        weights = [math.exp(b[0]) for b in self._branches]
         total = sum(weights)
-        moments = [_mixture(models, mu, 0) for _, models, mu in self._branches]
+        moments = [_mixture(b[1], b[2], b[3], 0, 3) for b in self._branches]
         beta = sum(w * m for w, (m, _) in zip(weights, moments)) / total
         var_beta = sum(w * (v + (m - beta) ** 2) for w, (m, v) in zip(weights, moments)) / total
-        _, models, mu = self._branches[0]
-        self._bias, self._bias_variance = _mixture(models, mu, 1)
+        _, still, moving, mu, _ = self._branches[0]
+        self._bias, self._bias_variance = _mixture(still, moving, mu, 1, 6)
         return beta, var_beta
 
 
-def _mixture(models, mu, i):
-    """Return the mean and variance of state i of the two-model mixture."""
-    mu0, mu1 = mu
-    (x0, p0), (x1, p1) = models
-    mean0, mean1 = x0[i], x1[i]
-    return (mu0 * mean0 + mu1 * mean1,
-            mu0 * p0[i][i] + mu1 * p1[i][i] + mu0 * mu1 * (mean0 - mean1) ** 2)
+def _mixture(still, moving, mu, i, ii):
+    """Return the mean and variance of state i (variance at ii) of the two-model mixture."""
+    mean0, mean1 = still[i], moving[i]
+    d = mean0 - mean1
+    return (mean1 + mu * d,
+            mu * still[ii] + (1.0 - mu) * moving[ii] + mu * (1.0 - mu) * d * d)
