@@ -32,7 +32,10 @@ everything from the accelerometers for a non-finite accelerometer reading, θ (a
 fall, the variances for a bad variance.
 
 β, the angle to gravity, and beta_variance come from an estimate.GravityAngleFilter fed with
-S, C, their covariance and θ̇ (spec section 3c); φ = β − θ. While θ is NaN β is only propagated
+S, C, their covariance and θ̇ (spec section 3c); φ = β − θ. With actuation 'acceleration' it is
+also given the applied effort (the base force F, N) with ω̇ and its covariances with S and C,
+cov(S, ω̇) = (l/d²)(F_z + R_z) and cov(C, ω̇) = (R_z − F_z)/(2d) (either form): its still-base
+model then predicts a_h from F, which anchors β at φ = 0. While θ is NaN β is only propagated
 with θ̇; it is NaN until the first usable sample after reset.
 
 While the gyro is stale or non-finite, θ̇ is the last gyro rate integrated with the
@@ -47,6 +50,7 @@ import math
 
 import numpy as np
 
+from vdi_estimator.estimate import ACTUATIONS
 from vdi_estimator.estimate import classify
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import estimate_columns
@@ -61,13 +65,14 @@ CENTRIPETAL_SOURCES = ('accelerometers', 'gyro')
 # The three functions below use arithmetic operators only, so they give bit-identical results on
 # floats (update) and on numpy arrays (batch).
 def _sine_terms(lever, d, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
-    """Return ω̇, var ω̇, S and var S."""
+    """Return ω̇, var ω̇, S, var S and the covariances of ω̇ with S and with C (either form)."""
     z1z = fzf - fzr
     omega_dot = -z1z / d
     var_omega_dot = (vzf + vzr) / (d * d)
     s = -0.5 * (fxf + fxr) - lever * z1z
     var_s = 0.25 * (vxf + vxr) + lever * lever * (vzf + vzr)
-    return omega_dot, var_omega_dot, s, var_s
+    return (omega_dot, var_omega_dot, s, var_s, lever * (vzf + vzr) / d,
+            0.5 * (vzr - vzf) / d)
 
 
 def _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
@@ -111,7 +116,11 @@ class ClosedFormEstimator:
 
     def __init__(self, geometry, gravity=9.81, centripetal_source='accelerometers',
                  min_g_tilde=2.0, gyro_bias=0.0, accel_bias=None, actuation=None):
-        # actuation (and applied_effort below) are FusedEstimator's; the closed form needs none.
+        if actuation not in ACTUATIONS:
+            raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
+        # In acceleration mode the effort is the base force: β's still model predicts a_h
+        # from it (estimate.GravityAngleFilter); θ needs no effort.
+        self._force_actuated = actuation == 'acceleration'
         self._distance, self._baseline = geometry_lengths(geometry)
         self._lever = self._distance / self._baseline
         if centripetal_source not in CENTRIPETAL_SOURCES:
@@ -171,6 +180,8 @@ class ClosedFormEstimator:
         accel_variance: scalar, per axis [x, y, z], per sensor [front, rear], or
         [[front x, y, z], [rear x, y, z]].
         gyro_rate and gyro_variance are ignored (may be None) when gyro_valid is False.
+        applied_effort: the effort held over the interval that ends at t, None if unknown; used
+        (by β) only with actuation 'acceleration', where it is the base force in N.
         Never raises on the values of a reading.
         """
         bx, by, bz = self._front_bias
@@ -190,7 +201,7 @@ class ClosedFormEstimator:
             omega = var_omega = math.nan
             gyro_ok = False
         lever = self._lever
-        omega_dot, var_omega_dot, s, var_s = _sine_terms(
+        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
             lever, self._baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
         if gyro_ok and self._gyro_centripetal:
             c, var_c, cov = _cosine_gyro(lever, self._distance, fzf, fzr, vzf, vzr,
@@ -199,7 +210,8 @@ class ClosedFormEstimator:
             c, var_c, cov = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
         return self._finish(
             float(t), omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
-            gyro_ok,
+            cov_s_omega_dot, cov_c_omega_dot,
+            None if applied_effort is None else float(applied_effort), gyro_ok,
             not math.isfinite(fxf + fyf + fzf + fxr + fyr + fzr),
             bool(gyro_valid) and not gyro_ok,
             not math.isfinite(vxf + vyf + vzf + vxr + vyr + vzr + (var_omega if gyro_ok else 0.0)),
@@ -230,7 +242,7 @@ class ClosedFormEstimator:
             gyro_ok = gyro_valid & np.isfinite(omega)
             var_omega = np.broadcast_to(np.asarray(gyro_variance, dtype=float), (n,))
             var_omega = np.where(var_omega >= 0.0, var_omega, math.nan)
-            omega_dot, var_omega_dot, s, var_s = _sine_terms(
+            omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
                 lever, self._baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
             cosine = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
             if self._gyro_centripetal:
@@ -241,13 +253,17 @@ class ClosedFormEstimator:
             bad_variance = ~np.isfinite(vxf + vyf + vzf + vxr + vyr + vzr
                                         + np.where(gyro_ok, var_omega, 0.0))
             oop = out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr)
+        efforts = (np.full(n, None) if applied_effort is None
+                   else np.asarray(applied_effort, dtype=float))
         columns = (t, omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
-                   gyro_ok, bad_accel, gyro_valid & ~gyro_ok, bad_variance, oop)
+                   cov_s_omega_dot, cov_c_omega_dot, efforts, gyro_ok, bad_accel,
+                   gyro_valid & ~gyro_ok, bad_variance, oop)
         rows = list(map(self._finish, *(np.broadcast_to(a, (n,)).tolist() for a in columns)))
         return estimate_columns(rows)
 
     def _finish(self, t, omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
-                gyro_ok, bad_accel, bad_gyro, bad_variance, oop):
+                cov_s_omega_dot, cov_c_omega_dot, effort, gyro_ok, bad_accel, bad_gyro,
+                bad_variance, oop):
         """Return the Estimate of one sample (the per-sample part of update and batch)."""
         nan = math.nan
         if bad_accel:
@@ -269,7 +285,10 @@ class ClosedFormEstimator:
                 var_theta = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
         # Without θ (free fall, a bad reading) β is only propagated with the rate.
         measured = (s, c, var_s, var_c, cov) if theta == theta else (nan,) * 5
-        beta, var_beta = self._gravity_angle.update(t, *measured, theta_dot, theta_dot_variance)
+        beta, var_beta = self._gravity_angle.update(
+            t, *measured, theta_dot, theta_dot_variance,
+            effort if self._force_actuated else None, omega_dot, var_omega_dot,
+            cov_s_omega_dot, cov_c_omega_dot)
         status, message = classify(bad_accel, bad_gyro, bad_variance, free_fall, oop, gyro_ok,
                                    theta_dot == theta_dot)
         return Estimate(

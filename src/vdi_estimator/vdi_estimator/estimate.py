@@ -18,6 +18,9 @@ import math
 
 import numpy as np
 
+# What the effort given to the estimators acts through (None: no effort, or unknown).
+ACTUATIONS = (None, 'torque', 'acceleration')
+
 STATUS_OK = 0
 STATUS_DEGRADED = 1
 STATUS_INVALID = 2

@@ -45,7 +45,7 @@ form (the restart values and the divergence test); the filter takes ω² from it
 
 Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
 acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
-closed form's (its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is
+closed form's (its GravityAngleFilter, one per estimator, told the effort); φ = β − θ. Accelerometer noise is
 taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
 variances and is ignored).
 """
@@ -57,6 +57,7 @@ import math
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
+from vdi_estimator.estimate import ACTUATIONS
 from vdi_estimator.estimate import ESTIMATE_FIELDS
 from vdi_estimator.estimate import geometry_lengths
 from vdi_estimator.estimate import split_accel_variance
@@ -65,7 +66,6 @@ from vdi_estimator.estimate import STATUS_INVALID
 # Indices of the state: θ, ω, ω̇, jerk, gyro bias b_g, DEA rate c = φ̇, g̃, the effort gains
 # G_ω (RATE_GAIN) and G_θ (DEA_GAIN).
 THETA, OMEGA, OMEGA_DOT, JERK, GYRO_BIAS, DEA_RATE, G_TILDE, RATE_GAIN, DEA_GAIN = range(9)
-ACTUATIONS = (None, 'torque', 'acceleration')
 # State size per actuation: the effort gains RATE_GAIN (on ω̇) and DEA_GAIN (on θ) only where
 # they act.
 _SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
@@ -153,7 +153,7 @@ class FusedEstimator:
             raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
         self._size = _SIZES[actuation]
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
-                                           gyro_bias, accel_bias)
+                                           gyro_bias, accel_bias, actuation)
         self._distance, self._baseline = geometry_lengths(geometry)
         self._tuning = FusedTuning() if tuning is None else tuning
         self._noise_dt = self._transition_dt = math.nan
@@ -212,7 +212,7 @@ class FusedEstimator:
         in acceleration mode), None if unknown; used only with an actuation.
         """
         closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
-                                     gyro_valid)
+                                     gyro_valid, applied_effort)
         if closed.status == STATUS_INVALID:
             self._x = None
             self._effort_step(applied_effort)
@@ -240,7 +240,7 @@ class FusedEstimator:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
         closed = self._closed.batch(t, front, rear, gyro_rate, accel_variance, gyro_variance,
-                                    gyro_valid)
+                                    gyro_valid, applied_effort)
         front_bias, rear_bias = self._closed.accel_bias
         front = np.asarray(front, dtype=float).reshape(n, 3) - front_bias
         rear = np.asarray(rear, dtype=float).reshape(n, 3) - rear_bias
