@@ -44,8 +44,14 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
-acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the
-closed form's (its GravityAngleFilter, one per estimator, told the effort); φ = β − θ. Accelerometer noise is
+acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇,
+g̃, and their variances from the IMM covariance; β and beta_variance are the closed form's (its
+GravityAngleFilter, one per estimator, told the effort); φ = β − θ. In acceleration mode
+theta_dot and its variance are the closed form's too (the gyro less the configured bias): there
+every effort step moves the DEA, so the steady model's bias, learned from the drift of θ, is
+learned wrong, and the filtered ω carries that error at the low frequencies the loop acts on
+(measured in the acceleration loops: 0.04-0.06 deg/s of mean error, where the white gyro has
+none; with it the fused loop holds θ 2-3x closer than the closed form's). Accelerometer noise is
 taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
 variances and is ignored).
 """
@@ -152,6 +158,10 @@ class FusedEstimator:
         if actuation not in ACTUATIONS:
             raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
         self._size = _SIZES[actuation]
+        # Estimate fields the filter replaces in the closed form's estimate (see the docstring).
+        self._replaced = tuple(name for name in ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]
+                               if actuation != 'acceleration'
+                               or name not in ('theta_dot', 'theta_dot_variance'))
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
                                            gyro_bias, accel_bias, actuation)
         self._distance, self._baseline = geometry_lengths(geometry)
@@ -223,10 +233,11 @@ class FusedEstimator:
                           float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
-        return replace(closed, **self._step(
+        fields = self._step(
             float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
             closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
-            closed.beta_variance))
+            closed.beta_variance)
+        return replace(closed, **{name: fields[name] for name in self._replaced})
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -264,8 +275,9 @@ class FusedEstimator:
                 self._x = None
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
-            for name, value in self._step(row[0], gyro, effort_step, *row[3:]).items():
-                out[name][k] = value
+            fields = self._step(row[0], gyro, effort_step, *row[3:])
+            for name in self._replaced:
+                out[name][k] = fields[name]
         return out
 
     def _effort_step(self, effort):
