@@ -173,7 +173,7 @@ class GravityTuning:
     accel_walk: float = 0.01          # (m/s^2)^2/s, random walk of a_h while the base moves
     accel_time: float = 100.0         # s, mean-reversion time of a_h while the base moves
     jump_nis: float = 9.0             # normalized a_h innovation beyond which a_h jumps
-    bias_sd: float = 5e-5             # rad/s, initial uncertainty of the residual gyro bias
+    bias_sd: float = 1e-4             # rad/s, prior sd of the residual gyro bias (0.006 deg/s)
     bias_walk: float = 1e-10          # (rad/s)^2/s, gyro bias random walk
     to_moving_rate: float = 0.001     # 1/s, switching rate still -> moving base
     to_still_rate: float = 0.1        # 1/s, switching rate moving -> still base
@@ -184,6 +184,7 @@ class GravityTuning:
     lever_gain_sd: float = 2.0        # m, prior sd of the lever gain G_ψ (r_C m / total mass)
     force_memory: float = 300.0       # s, forgetting time of the force model's data
     force_select_sigmas: float = 5.0  # |ψ| in its noise sd from which a sample teaches G_ψ
+    force_spread: float = 0.02        # relative sd of u, the force model's a_h (model error)
 
 
 # Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: about 1 µg
@@ -221,6 +222,12 @@ class GravityAngleFilter:
       jumps (a normalized world-horizontal innovation above `jump_nis`) inflate var a_h to match;
       β is carried by the gyro and anchored by the vertical part, as far as g̃ sin φ allows.
 
+    The bias b is learned by the still model only (a consider state of the moving one, where a_h
+    trades against β). Its prior `bias_sd` is the residual after a calibration at rest
+    (set_gyro_bias of the estimators), about a MEMS gyro's in-run bias stability: wider, it
+    learns the noise of the closed loops' transients (their regulated angle 60 % worse); an
+    uncalibrated bias far beyond it is still learned, within tens of seconds on a still base.
+
     Force model. G_F, G_ψ are the weighted least squares fit of a_h = C sin β − S cos β at the
     filter's β to F and ψ (forgetting time `force_memory`, a prior N(0, sd²) of
     `force_gain_sd`, `lever_gain_sd` that is not forgotten), taken while the sign of φ is decided.
@@ -228,7 +235,8 @@ class GravityAngleFilter:
     transients and holds on a steady base. ψ's noise (from ω̇) enters the fit twice, in ψ² and
     correlated with a_h's own (the l ω̇ term): both known moments are subtracted, and only samples
     with |ψ| above `force_select_sigmas` of its noise teach G_ψ (otherwise the correction's noise
-    would dominate). The fit's uncertainty is part of u's variance.
+    would dominate). The fit's uncertainty, and `force_spread` of u for a plant that is not
+    exactly this rigid body, are part of u's variance.
 
     Start (first sample, after `reset`, a gap above `max_gap`, a stamp that did not increase, or
     an unknown rate): the still model from β = θ + atan(u / g), the moving one from β = θ + φ
@@ -323,11 +331,14 @@ class GravityAngleFilter:
                     self._start(s, c, s_variance, c_variance, sc_covariance, inputs)
                     return self._output()
                 # model probabilities from the likelihoods (-2 log of each, up to a constant)
+                (still_fit, still_sign_fit), (moving_fit, moving_sign_fit) = still_fit, moving_fit
                 best = min(still_fit, moving_fit)
                 w_still = mu * math.exp(-0.5 * (still_fit - best))
                 w_moving = (1.0 - mu) * math.exp(-0.5 * (moving_fit - best))
                 total = w_still + w_moving
-                weight += math.log(total) - 0.5 * best
+                best = min(still_sign_fit, moving_sign_fit)
+                weight += math.log(mu * math.exp(-0.5 * (still_sign_fit - best)) + (1.0 - mu)
+                                   * math.exp(-0.5 * (moving_sign_fit - best))) - 0.5 * best
                 floor = tun.probability_floor
                 mu = min(max(w_still / total, floor), 1.0 - floor)
             branches.append([weight, still, moving, mu, u])
@@ -403,7 +414,8 @@ class GravityAngleFilter:
             psi = omega2 * sin_b - omega_dot * cos_b
             u = gain_f * force + gain_l * psi
             du = gain_l * (omega2 * cos_b + omega_dot * sin_b)
-            var_u = force * (force * v11 + 2.0 * psi * v12) + psi * psi * v22
+            spread = self._tuning.force_spread * u
+            var_u = force * (force * v11 + 2.0 * psi * v12) + psi * psi * v22 + spread * spread
             # S and C predicted carry u's ω̇ noise with weights j (correlated with theirs)
             j0 = gain_l * cos_b * cos_b
             j1 = -gain_l * cos_b * sin_b
@@ -420,11 +432,17 @@ class GravityAngleFilter:
         if moving:
             # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
             # var a_h to match (covariance matching), so a_h follows within a sample.
-            nu_h = sin_b * n1 - cos_b * n0
+            # nu_h is −cos φ δθ g̃ + sin φ δg̃; without its cross term it is the same for
+            # mirrored sign branches (see sign_fit below), so the test cannot split them
+            r2 = s * s + c * c
+            tangent, radial = (c * n0 - s * n1), (s * n0 + c * n1)
+            phi_c, phi_s = (s * s_pred + c * c_pred) / g, (c * s_pred - s * c_pred) / g
+            nu_h2 = (phi_c * phi_c * tangent * tangent + phi_s * phi_s * radial * radial) / (
+                r2 * (phi_c * phi_c + phi_s * phi_s))
             spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov + sin_b * sin_b * var_c
                       + paa + g * g * pbb)
-            if nu_h * nu_h > self._tuning.jump_nis * spread:
-                paa += nu_h * nu_h - spread
+            if nu_h2 > self._tuning.jump_nis * spread:
+                paa += nu_h2 - spread
         # P Hᵀ, one pair per state
         k00, k01 = pbb * h00 - pba * cos_b, pbb * h10 + pba * sin_b
         k10, k11 = pbg * h00 - pga * cos_b, pbg * h10 + pga * sin_b
@@ -438,15 +456,29 @@ class GravityAngleFilter:
         i00, i01, i11 = s11 / det, -s01 / det, s00 / det
         # gains K = P Hᵀ S⁻¹
         g00, g01 = k00 * i00 + k01 * i01, k00 * i01 + k01 * i11
-        g10, g11 = k10 * i00 + k11 * i01, k10 * i01 + k11 * i11
+        # the bias is a consider (Schmidt) state of the moving model: a moving base's a_h
+        # trades against β there, and the bias would learn that trade
+        g10, g11 = (0.0, 0.0) if moving else (k10 * i00 + k11 * i01, k10 * i01 + k11 * i11)
         g20, g21 = k20 * i00 + k21 * i01, k20 * i01 + k21 * i11
+        # P − K H P; the cross terms with b take the other state's gain (Schmidt-consistent)
         updated = (beta + g00 * n0 + g01 * n1, bias + g10 * n0 + g11 * n1,
                    a + g20 * n0 + g21 * n1,
                    pbb - g00 * k00 - g01 * k01, pbg - g00 * k10 - g01 * k11,
                    pba - g00 * k20 - g01 * k21, pgg - g10 * k10 - g11 * k11,
-                   pga - g10 * k20 - g11 * k21, paa - g20 * k20 - g21 * k21)
+                   pga - g20 * k10 - g21 * k11, paa - g20 * k20 - g21 * k21)
+        # For the sign branches: the likelihood of the innovation's components along and across
+        # the measured specific force (δθ g̃ and δg̃), without their correlation. Mirrored
+        # branches (β and a_h of opposite sides of θ) predict the same θ, g̃ and variances but a
+        # correlation of opposite sign, an artefact of linearizing at two points: with it the
+        # branch weights random-walk apart while the readings cannot tell the sign.
+        r2 = s * s + c * c
+        tangent, radial = c * n0 - s * n1, s * n0 + c * n1
+        var_t = c * c * s00 - 2.0 * s * c * s01 + s * s * s11
+        var_r = s * s * s00 + 2.0 * s * c * s01 + c * c * s11
+        sign_fit = tangent * tangent / var_t + radial * radial / var_r + math.log(
+            var_t * var_r / (r2 * r2))
         return updated, u, (n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
-                            + math.log(det))
+                            + math.log(det), sign_fit)
 
     def _learn_force_model(self, dt, beta, var_beta, s, c, var_s, var_c, cov, inputs):
         """Add one sample to the force model's normal equations; solve them with the prior."""
