@@ -357,12 +357,10 @@ def test_fused_acceleration_loop_never_worse_than_closed_form(target, beta0):
             assert errors[1] <= errors[0]
 
 
-# Issue 11's acceptance, not met yet: with the filtered beta both loops hold the regulated angle
-# within 0.05-0.2 deg RMS, and the fused loop is worse than the closed form's on some seeds by
-# up to 0.05 deg (dea from 15 deg, seed 101: 0.049 against 0.035 deg RMS). The limit is not
-# relaxed; the test is marked until the design meets it.
-@pytest.mark.xfail(reason='open: the fused acceleration loop is not yet never worse than the '
-                          'closed form on every seed (issue 11)', strict=False)
+# Issue 11's acceptance: per seed, the fused loop's regulated angle (RMS and max over the last
+# 2 s) is no worse than the closed form's. The upright law reads only beta and omega, which
+# fused takes from its closed form in acceleration mode (the shared GravityAngleFilter, the
+# gyro rate), so there the two loops are the same loop; the dea law reads theta, fused's own.
 @pytest.mark.parametrize('target, beta0', [('dea', 15.0), ('dea', 30.0), ('upright', 10.0),
                                            ('upright', 30.0)])
 def test_fused_acceleration_loop_regulated_angle_never_worse_than_closed_form(target, beta0):
