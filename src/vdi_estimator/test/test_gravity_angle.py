@@ -151,3 +151,78 @@ def test_beta_is_unknown_before_the_first_measurement():
     front = rear = [math.nan, 0.0, G]
     e = est.update(0.0, front, rear, 0.0, 1e-4, 1e-6)
     assert math.isnan(e.beta) and math.isnan(e.beta_variance) and math.isnan(e.phi)
+
+
+def cart_pole(duration, base_mass=20.0, beta0=math.radians(10.0), gains=(3000.0, 800.0),
+              excitation=200.0, substeps=10):
+    """
+    Return beta, omega, omega_dot, a_h and the force F of a body balanced on a cart of mass M.
+
+    An independent rigid body (not vdi_sim's massless base): the Lagrangian of a body (m, r_C,
+    I_C, joint damping K_d) on a cart driven by F gives
+    (M + m) a_h + m r_C (cos b w' - sin b w^2) = F and m r_C cos b a_h + I_O w' = m g r_C sin b
+    - K_d w, integrated with RK4. F = k_p b + k_d w + a 0.7 Hz excitation, held over each
+    sample interval: the body sways +-3 deg about upright and a_h +-2 m/s^2, so the DEA crosses 0
+    twice a cycle, where only a model of a_h anchors beta.
+    """
+    m, r, i_c, k_d = 85.0, 1.25, 85.0 * 1.8 ** 2 / 12.0, 2.0
+    i_o = i_c + m * r * r
+
+    def accelerations(b, w, force):
+        a12 = m * r * math.cos(b)
+        b1 = force + m * r * math.sin(b) * w * w
+        b2 = m * G * r * math.sin(b) - k_d * w
+        det = (base_mass + m) * i_o - a12 * a12
+        return (i_o * b1 - a12 * b2) / det, ((base_mass + m) * b2 - a12 * b1) / det
+
+    n = int(round(duration * RATE))
+    h = 1.0 / (RATE * substeps)
+    b, w, force = beta0, 0.0, 0.0
+    out = np.empty((n, 5))
+    for k in range(n):
+        out[k] = (b, w, accelerations(b, w, force)[1], accelerations(b, w, force)[0], force)
+        force = gains[0] * b + gains[1] * w + excitation * math.sin(1.4 * math.pi * k / RATE)
+        for _ in range(substeps):
+            k1 = (w, accelerations(b, w, force)[1])
+            k2 = (w + 0.5 * h * k1[1], accelerations(b + 0.5 * h * k1[0], w + 0.5 * h * k1[1],
+                                                     force)[1])
+            k3 = (w + 0.5 * h * k2[1], accelerations(b + 0.5 * h * k2[0], w + 0.5 * h * k2[1],
+                                                     force)[1])
+            k4 = (w + h * k3[1], accelerations(b + h * k3[0], w + h * k3[1], force)[1])
+            b += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            w += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    return out.T
+
+
+# Acceleration mode: told the base force, beta's still model predicts a_h = G_F F + G_psi psi and
+# learns both gains (no plant parameter; the cart's mass makes them 1/(M + m) and
+# m r_C/(M + m), not the massless base's). The issue's still-base bounds (0.2 deg per sample,
+# 0.1 deg RMS as on a sway) then hold on this moving base too, and beta is closer than without
+# the force (0.08-0.25 deg RMS, up to 0.41 deg, on seeds 31-34: there the DEA's zero crossings
+# are bridged by the gyro alone).
+@pytest.mark.parametrize('mode', MODES)
+@pytest.mark.parametrize('seed', SEEDS)
+def test_beta_told_the_base_force_on_a_balancing_cart(mode, seed):
+    beta, omega, omega_dot, a_h, force = cart_pole(20.0)
+    t, front, rear, gyro = readings(beta, omega, omega_dot, a_h, seed)
+    errors = []
+    for actuation in (None, 'acceleration'):
+        est = make_estimator(mode, geometry=GEOMETRY, gravity=G, actuation=actuation)
+        out = est.batch(t, front, rear, gyro, SIGMA_A ** 2, SIGMA_G ** 2, applied_effort=force)
+        errors.append(np.degrees(out['beta'] - beta)[t >= 3.0])
+    blind, told = errors
+    assert np.max(np.abs(told)) <= 0.2
+    assert np.sqrt(np.mean(told ** 2)) <= min(0.1, np.sqrt(np.mean(blind ** 2)))
+    assert np.abs(a_h).max() > 1.5 and np.any(np.diff(np.sign(a_h[t >= 3.0])) != 0)
+
+
+def test_batch_equals_update_loop_told_the_base_force():
+    beta, omega, omega_dot, a_h, force = cart_pole(3.0)
+    t, front, rear, gyro = readings(beta, omega, omega_dot, a_h, SEEDS[0])
+    est = make_estimator('closed_form', geometry=GEOMETRY, gravity=G, actuation='acceleration')
+    loop = [est.update(t[k], front[k], rear[k], gyro[k], SIGMA_A ** 2, SIGMA_G ** 2,
+                       applied_effort=force[k]) for k in range(t.size)]
+    est.reset()
+    batch = est.batch(t, front, rear, gyro, SIGMA_A ** 2, SIGMA_G ** 2, applied_effort=force)
+    for name in ('beta', 'beta_variance', 'phi'):
+        np.testing.assert_array_equal(batch[name], [getattr(e, name) for e in loop])
