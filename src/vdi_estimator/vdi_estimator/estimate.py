@@ -317,6 +317,7 @@ class GravityAngleFilter:
         mean_rate = 0.5 * (previous + rate)
         rate_variance = max(rate_variance, _MIN_RATE_VARIANCE)
         constants = self._constants(dt)
+        signs = len(self._branches) > 1
         branches = []
         for branch in self._branches:
             weight, mu, still, moving = self._predict(branch, constants, mean_rate,
@@ -324,9 +325,9 @@ class GravityAngleFilter:
             u = branch[4]
             if measured:
                 still, u, still_fit = self._correct(still, s, c, s_variance, c_variance,
-                                                    sc_covariance, inputs, False)
+                                                    sc_covariance, inputs, False, signs)
                 moving, _, moving_fit = self._correct(moving, s, c, s_variance, c_variance,
-                                                      sc_covariance, None, True)
+                                                      sc_covariance, None, True, signs)
                 if still_fit is None or moving_fit is None:
                     self._start(s, c, s_variance, c_variance, sc_covariance, inputs)
                     return self._output()
@@ -336,9 +337,11 @@ class GravityAngleFilter:
                 w_still = mu * math.exp(-0.5 * (still_fit - best))
                 w_moving = (1.0 - mu) * math.exp(-0.5 * (moving_fit - best))
                 total = w_still + w_moving
-                best = min(still_sign_fit, moving_sign_fit)
-                weight += math.log(mu * math.exp(-0.5 * (still_sign_fit - best)) + (1.0 - mu)
-                                   * math.exp(-0.5 * (moving_sign_fit - best))) - 0.5 * best
+                if signs:
+                    best = min(still_sign_fit, moving_sign_fit)
+                    weight += math.log(mu * math.exp(-0.5 * (still_sign_fit - best))
+                                       + (1.0 - mu) * math.exp(-0.5 * (moving_sign_fit - best))
+                                       ) - 0.5 * best
                 floor = tun.probability_floor
                 mu = min(max(w_still / total, floor), 1.0 - floor)
             branches.append([weight, still, moving, mu, u])
@@ -352,7 +355,7 @@ class GravityAngleFilter:
     def _constants(self, dt):
         """Return the switching probabilities, decays and a_h noises over dt (cached)."""
         cached_dt, constants = self._dt_cache
-        if dt == cached_dt:
+        if abs(dt - cached_dt) <= 1e-9 * dt:  # stamps k / rate differ in their last bits
             return constants
         tun = self._tuning
         decay = math.exp(-dt / tun.accel_time)
@@ -397,12 +400,13 @@ class GravityAngleFilter:
                            f * f * paa + q))
         return weight, prior, models[0], models[1]
 
-    def _correct(self, model, s, c, var_s, var_c, cov, inputs, moving):
+    def _correct(self, model, s, c, var_s, var_c, cov, inputs, moving, signs):
         """
-        Update one model with (S, C); return it, its u and -2 log-likelihood of the sample.
+        Update one model with (S, C); return it, its u and -2 log-likelihoods of the sample.
 
-        The log-likelihood is up to a constant common to every model and branch; it is None
-        when the innovation covariance is no longer positive definite (the caller restarts).
+        The log-likelihoods (of the model, and for the sign branches when `signs`, else 0) are
+        up to a constant common to every model and branch; None when the innovation covariance
+        is no longer positive definite (the caller restarts).
         """
         g = self._gravity
         beta, bias, a, pbb, pbg, pba, pgg, pga, paa = model
@@ -432,13 +436,16 @@ class GravityAngleFilter:
         if moving:
             # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
             # var a_h to match (covariance matching), so a_h follows within a sample.
-            # nu_h is −cos φ δθ g̃ + sin φ δg̃; without its cross term it is the same for
-            # mirrored sign branches (see sign_fit below), so the test cannot split them
-            r2 = s * s + c * c
-            tangent, radial = (c * n0 - s * n1), (s * n0 + c * n1)
-            phi_c, phi_s = (s * s_pred + c * c_pred) / g, (c * s_pred - s * c_pred) / g
-            nu_h2 = (phi_c * phi_c * tangent * tangent + phi_s * phi_s * radial * radial) / (
-                r2 * (phi_c * phi_c + phi_s * phi_s))
+            if signs:
+                # nu_h is −cos φ δθ g̃ + sin φ δg̃; without its cross term it is the same for
+                # mirrored sign branches (see sign_fit below), so the test cannot split them
+                tangent, radial = (c * n0 - s * n1), (s * n0 + c * n1)
+                phi_c, phi_s = (s * s_pred + c * c_pred) / g, (c * s_pred - s * c_pred) / g
+                nu_h2 = (phi_c * phi_c * tangent * tangent + phi_s * phi_s * radial * radial
+                         ) / ((s * s + c * c) * (phi_c * phi_c + phi_s * phi_s))
+            else:
+                nu_h2 = sin_b * n1 - cos_b * n0
+                nu_h2 *= nu_h2
             spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov + sin_b * sin_b * var_c
                       + paa + g * g * pbb)
             if nu_h2 > self._tuning.jump_nis * spread:
@@ -471,12 +478,14 @@ class GravityAngleFilter:
         # branches (β and a_h of opposite sides of θ) predict the same θ, g̃ and variances but a
         # correlation of opposite sign, an artefact of linearizing at two points: with it the
         # branch weights random-walk apart while the readings cannot tell the sign.
-        r2 = s * s + c * c
-        tangent, radial = c * n0 - s * n1, s * n0 + c * n1
-        var_t = c * c * s00 - 2.0 * s * c * s01 + s * s * s11
-        var_r = s * s * s00 + 2.0 * s * c * s01 + c * c * s11
-        sign_fit = tangent * tangent / var_t + radial * radial / var_r + math.log(
-            var_t * var_r / (r2 * r2))
+        sign_fit = 0.0
+        if signs:
+            r2 = s * s + c * c
+            tangent, radial = c * n0 - s * n1, s * n0 + c * n1
+            var_t = c * c * s00 - 2.0 * s * c * s01 + s * s * s11
+            var_r = s * s * s00 + 2.0 * s * c * s01 + c * c * s11
+            sign_fit = tangent * tangent / var_t + radial * radial / var_r + math.log(
+                var_t * var_r / (r2 * r2))
         return updated, u, (n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
                             + math.log(det), sign_fit)
 
@@ -585,11 +594,13 @@ class GravityAngleFilter:
         While the sign of φ is undecided the mean lies between the branches and the variance
         covers both: β is honestly unknown to ± |φ| there.
         """
-        if len(self._branches) == 1:
+        if len(self._branches) == 1:  # inline _mixture: the steady case
             _, still, moving, mu, _ = self._branches[0]
-            beta, var_beta = _mixture(still, moving, mu, 0, 3)
-            self._bias, self._bias_variance = _mixture(still, moving, mu, 1, 6)
-            return beta, var_beta
+            nu = 1.0 - mu
+            d, e = still[0] - moving[0], still[1] - moving[1]
+            self._bias = moving[1] + mu * e
+            self._bias_variance = mu * still[6] + nu * moving[6] + mu * nu * e * e
+            return moving[0] + mu * d, mu * still[3] + nu * moving[3] + mu * nu * d * d
         weights = [math.exp(b[0]) for b in self._branches]
         total = sum(weights)
         moments = [_mixture(b[1], b[2], b[3], 0, 3) for b in self._branches]
