@@ -69,6 +69,13 @@ ESTIMATORS = ('closed_form', 'fused', 'accel_tilt', 'gyro_int', 'complementary',
 # Fused at 100 Hz: θ RMS targets in degrees (the lead's brief).
 TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'square50': 0.10, 'ship': 0.20,
            'dea_step': 0.25, 'dea_held': 0.25}
+# β at 100 Hz against issue 11 (RMS, max in degrees; None: no target): a still base 0.05 / 0.2,
+# a sway 0.1 RMS, elsewhere the fused β max when the issue was filed. On dea_step the sign of φ
+# is unobservable until t = 2 s (θ = 0, ω = 0: the readings of β = ±17° are identically
+# distributed), so an estimator that errs less than 17.0° there at t = 2 s errs more than 17.0°
+# on the mirrored run: 15.2° was the old resolver's default sign, not a reachable bound.
+BETA_TARGETS = {'static': (0.05, 0.2), 'sway': (0.1, None), 'dea_step': (None, 15.2),
+                'bias': (None, 4.7)}
 SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_held')
 Kinematics = namedtuple('Kinematics', 'beta omega omega_dot base_acceleration '
                         'base_vertical_acceleration')
@@ -368,6 +375,17 @@ def main(argv=None):
         print(f'  {name:9s} rms {fused[0]:.4f} (target {target if target else "-"}) '
               f'{verdict:6s} max {fused[1]:.3f}; vs closed_form '
               f'{"not worse" if better else "WORSE"} ({closed[0]:.3f} / {closed[1]:.3f}){extra}')
+    print('\nbeta at 100 Hz against issue 11 (VDI GravityAngleFilter; rms / max):')
+    for (name, rate), res in rows.items():
+        if rate != 100.0 or name not in BETA_TARGETS:
+            continue
+        for label in ('closed_form', 'fused'):
+            rms, peak = res[label][2:4]
+            verdict = all(value <= target for value, target in zip((rms, peak), BETA_TARGETS[name])
+                          if target is not None)
+            print(f'  {name:9s} {label:12s} {rms:.3f} / {peak:.3f} (targets '
+                  + ' / '.join('-' if v is None else f'{v:g}' for v in BETA_TARGETS[name])
+                  + f') {"met" if verdict else "MISSED"}')
     for (name, rate), res in rows.items():
         if rate == 10.0:
             fused, closed = res['fused'], res['closed_form']
