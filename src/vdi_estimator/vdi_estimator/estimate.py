@@ -528,10 +528,10 @@ class GravityAngleFilter:
         floor = math.log(self._tuning.branch_floor)
         kept = []
         for branch in branches:
-            # branches meet when their moving models do (the still ones always agree)
+            # branches meet when their moving models do, within half a sd (still ones agree)
             moving = branch[2]
             if branch[0] - top < floor or any(
-                    (moving[0] - k[2][0]) ** 2 < 0.01 * (moving[3] + k[2][3]) for k in kept):
+                    (moving[0] - k[2][0]) ** 2 < 0.25 * (moving[3] + k[2][3]) for k in kept):
                 continue
             branch[0] -= top
             kept.append(branch)
