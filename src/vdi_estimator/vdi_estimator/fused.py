@@ -44,11 +44,16 @@ closed form's than `divergence_sigmas` of the closed form's noise. While the gyr
 form (the restart values and the divergence test); the filter takes ω² from its own state.
 
 Outputs: θ, theta_dot = ω (the body rate, bias-corrected, as the message defines it and the
-acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot =
-ω̇, g̃, and their variances from the IMM covariance; β and beta_variance are the closed form's
-(its GravityAngleFilter, one per estimator); φ = β − θ. Accelerometer noise is taken as
-independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal variances
-and is ignored).
+acceleration law needs it; the rate of θ is ω − c, equal to it on a steady DEA), theta_ddot = ω̇,
+g̃, and their variances from the IMM covariance; β and beta_variance are the closed form's (its
+GravityAngleFilter, one per estimator, told the effort); φ = β − θ. In acceleration mode
+theta_dot and its variance are the closed form's too (the gyro less the configured bias): there
+every effort step moves the DEA, so the steady model's bias, learned from the drift of θ, is
+learned wrong, and the filtered ω carries that error at the low frequencies the loop acts on
+(measured in the acceleration loops: 0.04-0.06 deg/s of mean error, where the white gyro has
+none; with it the fused loop holds θ 2-3x closer than the closed form's). Accelerometer noise is
+taken as independent between axes and sensors (the −ζ1z/d, ζ2z correlation vanishes for equal
+variances and is ignored).
 """
 
 from dataclasses import dataclass
@@ -57,6 +62,7 @@ import math
 import numpy as np
 
 from vdi_estimator.closed_form import ClosedFormEstimator
+from vdi_estimator.estimate import ACTUATIONS
 from vdi_estimator.estimate import Estimate
 from vdi_estimator.estimate import ESTIMATE_FIELDS
 from vdi_estimator.estimate import geometry_lengths
@@ -66,7 +72,6 @@ from vdi_estimator.estimate import STATUS_INVALID
 # Indices of the state: θ, ω, ω̇, jerk, gyro bias b_g, DEA rate c = φ̇, g̃, the effort gains
 # G_ω (RATE_GAIN) and G_θ (DEA_GAIN).
 THETA, OMEGA, OMEGA_DOT, JERK, GYRO_BIAS, DEA_RATE, G_TILDE, RATE_GAIN, DEA_GAIN = range(9)
-ACTUATIONS = (None, 'torque', 'acceleration')
 # State size per actuation: the effort gains RATE_GAIN (on ω̇) and DEA_GAIN (on θ) only where
 # they act.
 _SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
@@ -175,8 +180,12 @@ class FusedEstimator:
         if actuation not in ACTUATIONS:
             raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
         self._size = _SIZES[actuation]
+        # Estimate fields the filter replaces in the closed form's estimate (see the docstring).
+        self._replaced = tuple(name for name in ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]
+                               if actuation != 'acceleration'
+                               or name not in ('theta_dot', 'theta_dot_variance'))
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
-                                           gyro_bias, accel_bias)
+                                           gyro_bias, accel_bias, actuation)
         self._distance, self._baseline = geometry_lengths(geometry)
         self._tuning = FusedTuning() if tuning is None else tuning
         self._noise_dt = self._transition_dt = math.nan
@@ -235,7 +244,7 @@ class FusedEstimator:
         in acceleration mode), None if unknown; used only with an actuation.
         """
         closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
-                                     gyro_valid)
+                                     gyro_valid, applied_effort)
         if closed.status == STATUS_INVALID:
             self._x = None
             self._effort_step(applied_effort)
@@ -246,10 +255,14 @@ class FusedEstimator:
                           float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
-        return Estimate(closed.status, closed.message, **self._step(
+        fields = self._step(
             float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
             closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
-            closed.beta_variance))
+            closed.beta_variance)
+        # The closed form's fields where the filter's are not taken (see the module docstring).
+        return Estimate(closed.status, closed.message, **{
+            name: fields[name] if name in self._replaced else getattr(closed, name)
+            for name in ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]})
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -263,7 +276,7 @@ class FusedEstimator:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
         closed = self._closed.batch(t, front, rear, gyro_rate, accel_variance, gyro_variance,
-                                    gyro_valid)
+                                    gyro_valid, applied_effort)
         front_bias, rear_bias = self._closed.accel_bias
         front = np.asarray(front, dtype=float).reshape(n, 3) - front_bias
         rear = np.asarray(rear, dtype=float).reshape(n, 3) - rear_bias
@@ -287,8 +300,9 @@ class FusedEstimator:
                 self._x = None
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
-            for name, value in self._step(row[0], gyro, effort_step, *row[3:]).items():
-                out[name][k] = value
+            fields = self._step(row[0], gyro, effort_step, *row[3:])
+            for name in self._replaced:
+                out[name][k] = fields[name]
         return out
 
     def _effort_step(self, effort):
