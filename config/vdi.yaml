@@ -14,11 +14,16 @@
     front_rotation: [0.0, 0.0, 0.0]
     rear_rotation: [0.0, 0.0, 0.0]
     gyro_rotation: [0.0, 0.0, 0.0]
+    # Two axes (backend mujoco, estimator axes 2): the LEFT accelerometer at P + left_offset y_b.
+    left_rotation: [0.0, 0.0, 0.0]
+    left_offset: 0.25          # w, m
 
 # vdi_sim: real_time_factor, lockstep, lockstep_timeout, effort_timeout and paused can be set at
 # run time; the others are read-only.
 /**/vdi_sim:
   ros__parameters:
+    backend: builtin           # builtin (planar) | mujoco (3-D: roll and pitch, base in x, y, z)
+    model_file: ''             # MJCF for mujoco; empty: the packaged model
     rate_hz: 100.0             # sensor sample rate, Hz
     substeps: 4                # RK4 steps per sample
     mass: 85.0                 # m, kg
@@ -28,6 +33,8 @@
     actuation: torque          # torque | acceleration
     initial_beta: 0.1745       # rad (10 deg)
     initial_omega: 0.0         # rad/s
+    initial_roll: 0.0          # rad (mujoco only)
+    initial_roll_rate: 0.0     # rad/s (mujoco only)
     accel_noise_density: 1.57e-3   # m/s^2/sqrt(Hz), ADXL213 (160 ug/sqrt(Hz))
     gyro_noise_density: 2.62e-4    # rad/s/sqrt(Hz), ADXRS450 (0.015 deg/s/sqrt(Hz))
     gyro_bias: 0.0             # rad/s
@@ -37,6 +44,8 @@
     base_period: 4.0           # s
     heave_amplitude: 0.0       # m/s^2, vertical sine
     heave_period: 4.0          # s
+    sway_amplitude: 0.0        # m/s^2, sideways (world y) sine (mujoco only)
+    sway_period: 4.0           # s
     real_time_factor: 1.0      # 1 = wall clock, 0 = as fast as possible
     lockstep: false            # wait for the effort answering each sample
     lockstep_timeout: 1.0      # s of wall time

@@ -51,8 +51,8 @@ class Probe:
         self.mode = mode
         self.messages = {topic: [] for topic in topics}
         self.received_at = []  # monotonic time of each truth
-        types = {'imu/front': Imu, 'imu/rear': Imu, 'gyro': Imu, 'truth': PendulumState,
-                 '/clock': Clock, '/diagnostics': DiagnosticArray}
+        types = {'imu/front': Imu, 'imu/rear': Imu, 'imu/left': Imu, 'gyro': Imu,
+                 'truth': PendulumState, '/clock': Clock, '/diagnostics': DiagnosticArray}
         for topic in topics:
             callback = self._on_truth if topic == 'truth' else self.messages[topic].append
             self.node.create_subscription(types[topic], topic, callback, RELIABLE_DEEP)

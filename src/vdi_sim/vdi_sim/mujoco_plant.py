@@ -114,7 +114,8 @@ class MujocoPlant:
     """Body on a universal joint on a base with prescribed acceleration, simulated by MuJoCo."""
 
     def __init__(self, model_file=None, profile=None, params=None, geometry=None,
-                 left_offset=None, roll=0.0, pitch=0.0, roll_rate=0.0, pitch_rate=0.0):
+                 left_offset=None, roll=0.0, pitch=0.0, roll_rate=0.0, pitch_rate=0.0,
+                 fall_angle=None):
         """
         Load the model and start at the given hinge state on a resting base, t = 0.
 
@@ -124,7 +125,9 @@ class MujocoPlant:
         centre of mass, inertia with an axial AXIAL_RADIUS rod, hinge damping, gravity, fall
         angle; site positions); otherwise the model's own values hold. roll, pitch: angles of
         the hinges about x_b and y_b (the REP-103 angles in the packaged model), rad; rates
-        rad/s. Raise ValueError on a model that lacks what the module docstring lists.
+        rad/s. fall_angle (rad), when given, replaces the one of params (default pi/2), so that
+        a user's model, whose own body values hold, still falls where configured. Raise
+        ValueError on a model that lacks what the module docstring lists.
         """
         import mujoco
         self._mj = mujoco
@@ -138,6 +141,9 @@ class MujocoPlant:
             self._write_params(params)
         if geometry is not None or left_offset is not None:
             self._write_geometry(geometry, left_offset)
+        if fall_angle is not None:
+            require_positive('fall_angle', fall_angle)
+            self._fall_angle = float(fall_angle)
         self.reset(roll, pitch, roll_rate, pitch_rate)
 
     # -- model inspection ----------------------------------------------------------------

@@ -15,6 +15,8 @@ from vdi_common.mounting import MOUNTED_SENSORS, Mounting
 
 DEFAULT_ACCEL_NOISE_DENSITY = 1.57e-3  # m/s^2/sqrt(Hz), ADXL213 160 ug/sqrt(Hz)
 DEFAULT_GYRO_NOISE_DENSITY = 2.62e-4  # rad/s/sqrt(Hz), ADXRS450 0.015 deg/s/sqrt(Hz)
+# The mounted sensors of the two-axis set (vdi_left: a third accelerometer, section 9).
+TWO_AXIS_SENSORS = ('front', 'rear', 'left', 'gyro')
 
 
 @dataclass(frozen=True)
@@ -162,13 +164,24 @@ class TwoAxisSensorNoise:
     White Gaussian, sigma = rho sqrt(rate_hz / 2) on each of the nine accelerometer axes and the
     three gyro axes, gyro_bias ([x, y, z] rad/s) added to the gyro. One draw of 12 normals per
     sample (front xyz, rear xyz, left xyz, gyro xyz) from np.random.default_rng(seed).
+
+    rotations: {sensor of TWO_AXIS_SENSORS: [roll, pitch, yaw]}, the sensor frames in vdi_body
+    (missing: unrotated); readings are returned as v_sensor = R^T (v_body + n), as
+    SensorSimulator does.
     """
 
     def __init__(self, rate_hz=100.0, accel_noise_density=DEFAULT_ACCEL_NOISE_DENSITY,
                  gyro_noise_density=DEFAULT_GYRO_NOISE_DENSITY, gyro_bias=(0.0, 0.0, 0.0),
-                 seed=0):
+                 seed=0, rotations=None):
         """Validate the parameters and seed the generator; raise ValueError naming a bad one."""
         _check_noise_parameters(1.0, rate_hz, accel_noise_density, gyro_noise_density)
+        rotations = rotations or {}
+        unknown = set(rotations) - set(TWO_AXIS_SENSORS)
+        if unknown:
+            raise ValueError(f'rotations of unknown sensors {sorted(unknown)}')
+        # R^T of the rotated sensors: v_sensor = v_body @ R.
+        self._to_sensor = {sensor: Mounting(rpy).matrix for sensor, rpy in rotations.items()
+                           if not Mounting(rpy).identity}
         self.gyro_bias = np.array(gyro_bias, dtype=float).reshape(-1)
         if self.gyro_bias.shape != (3,) or not np.all(np.isfinite(self.gyro_bias)):
             raise ValueError(f'gyro_bias must be three finite values, got {gyro_bias!r}')
@@ -178,11 +191,13 @@ class TwoAxisSensorNoise:
         self._sigmas = np.repeat((self.accel_sigma, self.gyro_sigma), (9, 3))
 
     def sample(self, front, rear, left, gyro) -> TwoAxisReadings:
-        """Return the noisy readings of clean body-frame [x, y, z] readings."""
+        """Return the noisy readings, in the sensor frames, of clean body-frame [x, y, z] ones."""
         noise = self._sigmas * self._rng.standard_normal(12)
-        return TwoAxisReadings(
-            front=np.asarray(front, dtype=float) + noise[0:3],
-            rear=np.asarray(rear, dtype=float) + noise[3:6],
-            left=np.asarray(left, dtype=float) + noise[6:9],
-            gyro=np.asarray(gyro, dtype=float) + self.gyro_bias + noise[9:12],
-            accel_variance=self.accel_sigma ** 2, gyro_variance=self.gyro_sigma ** 2)
+        body = {'front': np.asarray(front, dtype=float) + noise[0:3],
+                'rear': np.asarray(rear, dtype=float) + noise[3:6],
+                'left': np.asarray(left, dtype=float) + noise[6:9],
+                'gyro': np.asarray(gyro, dtype=float) + self.gyro_bias + noise[9:12]}
+        for sensor, matrix in self._to_sensor.items():
+            body[sensor] = body[sensor] @ matrix
+        return TwoAxisReadings(**body, accel_variance=self.accel_sigma ** 2,
+                               gyro_variance=self.gyro_sigma ** 2)

@@ -46,6 +46,20 @@ vdi_rear, vdi_gyro in vdi_body (vdi_common.mounting); each reading is published 
 R^T (v_body + noise), so a rotated run shares the noise realization of the unrotated one
 (sensors.SensorSimulator). The covariances are sigma^2 I, the same in every frame.
 
+Backend mujoco (vdi-model.md section 9; MuJoCo is imported only then): the plant is
+mujoco_plant.MujocoPlant (model_file, or the packaged MJCF with the plant and geometry
+parameters written into it), the readings are MuJoCo's accelerometers and gyro plus the
+datasheet noise (sensors.TwoAxisSensorNoise), rotated by front_rotation, rear_rotation,
+left_rotation and gyro_rotation. It also publishes ``imu/left`` (frame vdi_left) and
+``two_axis_truth`` (vdi_msgs/TwoAxisInclination: the true DEA, roll, pitch, their rates and
+g_tilde, status OK, covariance 0), takes ``two_axis_effort`` (vdi_msgs/TwoAxisEffort, torques
+about x_b and y_b), and publishes ``truth`` in the pitch plane (TwoAxisTruth.planar: beta is the
+pitch hinge, theta the DEA pitch). A command on ``effort`` (torque mode) is a pitch torque with
+roll torque 0; the latest accepted command of either topic is held, and either answers a
+lockstep sample. sim/reset restarts pitch at (beta, omega), roll at 0, rate 0. A model_file
+keeps its own body and sites: the node warns when their geometry differs from
+sensor_distance, sensor_baseline, left_offset (which the estimator uses).
+
 Parameters: real_time_factor, lockstep, lockstep_timeout, effort_timeout and paused
 (DYNAMIC_PARAMETERS) can be set at run time; every other parameter is read-only (structural,
 fixed at start-up).
@@ -66,7 +80,7 @@ from vdi_common.parameters import ParameterTable
 from vdi_common.qos import quiet_publisher, quiet_subscription
 from vdi_common.schema import ParameterError
 from vdi_common.stamps import NANOSECONDS, set_nanoseconds, to_nanoseconds
-from vdi_msgs.msg import EffortCommand, PendulumState
+from vdi_msgs.msg import EffortCommand, PendulumState, TwoAxisEffort, TwoAxisInclination
 from vdi_msgs.srv import ResetSim
 from vdi_sim.parameters import build_plant, build_sensors, DYNAMIC_PARAMETERS, SIM_SCHEMA
 from vdi_sim.plant import PlantTruth
@@ -74,13 +88,22 @@ from vdi_sim.timing import CATCH_UP_SAMPLES, EffortHold, PacedSchedule
 from vdi_sim.timing import REJECT_MODE, REJECT_NON_FINITE, REJECT_STAMP
 
 LOG_PERIOD = 2.0   # s between two logs of the same kind
-COUNTERS = ('efforts_received', 'efforts_rejected_mode', 'efforts_rejected_non_finite',
-            'efforts_rejected_stamp', 'effort_timeouts', 'lockstep_timeouts', 'overruns',
-            'integration_errors')
+COUNTERS = ('efforts_received', 'two_axis_efforts_received', 'efforts_rejected_mode',
+            'efforts_rejected_non_finite', 'efforts_rejected_stamp', 'effort_timeouts',
+            'lockstep_timeouts', 'overruns', 'integration_errors')
 # A rise of any of these since the last report makes /diagnostics WARN.
-PROBLEMS = COUNTERS[1:]
+PROBLEMS = COUNTERS[2:]
 # PlantTruth -> vdi_msgs/PendulumState: every field but t (the stamp carries it).
 TRUTH_FIELDS = FieldMap(PlantTruth, skip=('t',))
+TWO_AXIS_TRUTH_FIELDS = ('roll', 'pitch', 'roll_rate', 'pitch_rate', 'g_tilde')
+GEOMETRY_TOLERANCE = 1e-9   # m: a model_file's sites against the geometry parameters
+
+
+def effort_text(effort):
+    """Return an effort (a number, or the 3-D plant's (roll, pitch)) for a log line."""
+    if isinstance(effort, tuple):
+        return f'(roll {effort[0]:g}, pitch {effort[1]:g}) N m'
+    return f'{effort:g}'
 
 
 def imu_message(frame_id, accel_variance=None, gyro_variance=None):
@@ -106,11 +129,14 @@ class SimNode(Node):
         super().__init__('vdi_sim', namespace='vdi', **node_options)
         self._table = ParameterTable(SIM_SCHEMA)
         values = self._table.declare(self)
+        self._two_axis = values['backend'] == 'mujoco'
         try:
             self._plant = build_plant(values)
             self._sensors = build_sensors(values)
         except ValueError as error:
             raise ParameterError(str(error)) from error
+        if self._two_axis and values['model_file']:
+            self._check_model_geometry(values)
         self._rate_hz = values['rate_hz']
         self._dt = 1.0 / self._rate_hz
         self._substeps = values['substeps']
@@ -124,10 +150,23 @@ class SimNode(Node):
         self._configure_timing()
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.get_logger().info(
-            f'{self._actuation} actuation at {self._rate_hz:g} Hz, {self._substeps} RK4 '
-            f'substeps, real_time_factor {self._rtf:g}, lockstep {self._lockstep}; stamps: '
+            f"backend {values['backend']}, {self._actuation} actuation at "
+            f'{self._rate_hz:g} Hz, {self._substeps} RK4 substeps, real_time_factor '
+            f'{self._rtf:g}, lockstep {self._lockstep}; stamps: '
             + ('sim time from 0 on /clock' if self._publish_clock
                else 'wall time at start + sim time'))
+
+    def _check_model_geometry(self, values):
+        """Warn where a model_file's sites differ from the geometry parameters."""
+        geometry, left_offset = self._plant.geometry
+        model = {'sensor_distance': geometry.sensor_distance,
+                 'sensor_baseline': geometry.sensor_baseline, 'left_offset': left_offset}
+        for name, value in model.items():
+            if abs(value - values[name]) > GEOMETRY_TOLERANCE:
+                self.get_logger().warning(
+                    f"model_file {values['model_file']}: its sites give {name} = {value:g} m, "
+                    f'the parameter is {values[name]:g} m; the estimator must be given '
+                    f'{value:g}')
 
     def _init_state(self):
         self._k = -1                  # index of the latest published sample
@@ -136,8 +175,9 @@ class SimNode(Node):
         self._stamp_ns = None         # stamp of the latest published sample
         self._epoch_ns = 0
         self._state_published = False  # the plant state is already out: step before the next
-        self._applied = 0.0           # effort held over the interval before the current state
-        self._hold = EffortHold(self._mode, timeout_ns=0)
+        self._zero = (0.0, 0.0) if self._two_axis else 0.0
+        self._applied = self._zero    # effort held over the interval before the current state
+        self._hold = EffortHold(self._mode, timeout_ns=0, zero=self._zero)
         self._waiting = False         # lockstep: the latest sample awaits its effort
         # start_when_matched: the body is held in its initial state until the first effort.
         self._released = not self._start_when_matched
@@ -156,10 +196,14 @@ class SimNode(Node):
         self._gyro_msg = imu_message('vdi_gyro', gyro_variance=gyro_variance)
         self._truth_msg = PendulumState(mode=self._mode)
         self._truth_msg.header.frame_id = 'world'
+        self._left_msg = imu_message('vdi_left', accel_variance=accel_variance)
+        self._two_axis_truth_msg = TwoAxisInclination(status=TwoAxisInclination.STATUS_OK)
+        self._two_axis_truth_msg.header.frame_id = 'vdi_body'
         self._clock_msg = ClockMsg()
-        # One stamp object shared by every message of a sample: set once, published five times.
+        # One stamp object shared by every message of a sample: set once, published with each.
         self._stamp = self._truth_msg.header.stamp
-        for msg in (self._front_msg, self._rear_msg, self._gyro_msg):
+        for msg in (self._front_msg, self._rear_msg, self._gyro_msg, self._left_msg,
+                    self._two_axis_truth_msg):
             msg.header.stamp = self._stamp
         self._clock_msg.clock = self._stamp
 
@@ -176,9 +220,21 @@ class SimNode(Node):
                            if self._publish_clock else None)
         self._sample_publishers = (self._front_pub, self._rear_pub, self._gyro_pub,
                                    self._truth_pub)
-        self._effort_sub = self.create_subscription(
+        self._effort_subs = [self.create_subscription(
             EffortCommand, 'effort', self._on_effort, 10,
-            event_callbacks=quiet_subscription(matched=self._on_effort_matched))
+            event_callbacks=quiet_subscription(matched=self._on_effort_matched))]
+        if self._two_axis:
+            self._left_pub = self.create_publisher(Imu, 'imu/left', 10,
+                                                   event_callbacks=quiet_publisher())
+            self._two_axis_truth_pub = self.create_publisher(
+                TwoAxisInclination, 'two_axis_truth', 10, event_callbacks=quiet_publisher())
+            # The sensor topics first: the start gate asks the first three for a reader.
+            self._sample_publishers = (self._front_pub, self._rear_pub, self._gyro_pub,
+                                       self._left_pub, self._truth_pub,
+                                       self._two_axis_truth_pub)
+            self._effort_subs.append(self.create_subscription(
+                TwoAxisEffort, 'two_axis_effort', self._on_two_axis_effort, 10,
+                event_callbacks=quiet_subscription(matched=self._on_effort_matched)))
         self.create_service(ResetSim, 'sim/reset', self._on_reset)
         # Steady clock: the sim is the time source, it never runs on /clock itself.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -250,8 +306,8 @@ class SimNode(Node):
                 '(rate_hz * real_time_factor too high for this machine?)')
 
     def _ready_to_start(self):
-        """Return True once effort has a publisher and every known subscriber is matched."""
-        if self._effort_sub.get_publisher_count() == 0:
+        """Return True once an effort topic has a publisher and every known subscriber matched."""
+        if not any(sub.get_publisher_count() for sub in self._effort_subs):
             return False
         # A subscriber in the graph whose match is still under way would miss the first samples.
         if not all(publisher.get_subscription_count() >= self.count_subscribers(
@@ -280,7 +336,7 @@ class SimNode(Node):
             'lockstep_timeouts',
             f'lockstep: no effort answered the sample stamped {self._stamp_ns * 1e-9:.6f} s '
             f'within lockstep_timeout {self._lockstep_timeout:g} s; stepping with the held '
-            f'effort {self._hold.effort:g}')
+            f'effort {effort_text(self._hold.effort)}')
         self._waiting = False
         self._try_advance()
 
@@ -311,7 +367,7 @@ class SimNode(Node):
         except ValueError as error:
             self._activity.count_and_error('integration_errors',
                                            f'{error}; stepping with effort 0 instead')
-            effort = 0.0
+            effort = self._zero
             self._hold.drop()
             self._plant.step(effort, self._dt, self._substeps)
         self._applied = effort
@@ -323,8 +379,13 @@ class SimNode(Node):
                 'call sim/reset to restart')
 
     def _publish_sample(self):
-        truth = self._plant.truth(self._applied)
-        readings = self._sensors.sample(truth)
+        if self._two_axis:
+            two_axis_truth = self._plant.truth(self._applied)
+            readings = self._sensors.sample(*self._plant.readings())
+            truth = two_axis_truth.planar()
+        else:
+            truth = self._plant.truth(self._applied)
+            readings = self._sensors.sample(truth)
         set_nanoseconds(self._stamp, self._stamp_ns)
         vector = self._front_msg.linear_acceleration
         vector.x, vector.y, vector.z = readings.front.tolist()
@@ -337,28 +398,52 @@ class SimNode(Node):
             self._clock_pub.publish(self._clock_msg)
         self._front_pub.publish(self._front_msg)
         self._rear_pub.publish(self._rear_msg)
+        if self._two_axis:
+            vector = self._left_msg.linear_acceleration
+            vector.x, vector.y, vector.z = readings.left.tolist()
+            self._left_pub.publish(self._left_msg)
         self._gyro_pub.publish(self._gyro_msg)
         self._truth_pub.publish(self._truth_msg)
+        if self._two_axis:
+            self._publish_two_axis_truth(two_axis_truth)
         self._state_published = True
         self._published_at = time.monotonic()
         if self._lockstep:
             self._waiting = True
             self._watchdog.reset()
 
+    def _publish_two_axis_truth(self, truth):
+        msg = self._two_axis_truth_msg
+        msg.dea.x, msg.dea.y, msg.dea.z = truth.dea
+        for name in TWO_AXIS_TRUTH_FIELDS:
+            setattr(msg, name, getattr(truth, name))
+        self._two_axis_truth_pub.publish(msg)
+
     # Inputs -------------------------------------------------------------------------------
 
     def _on_effort(self, msg):
         self._activity.count('efforts_received')
-        stamp_ns = to_nanoseconds(msg.header.stamp)
-        accepted, reason = self._hold.offer(msg.mode, msg.effort, stamp_ns, self._stamp_ns)
+        # The 3-D plant: a planar command is the pitch torque, no roll torque.
+        effort = (0.0, msg.effort) if self._two_axis else msg.effort
+        self._offer(msg.mode, effort, msg.header.stamp)
+
+    def _on_two_axis_effort(self, msg):
+        self._activity.count('two_axis_efforts_received')
+        self._offer(self._mode, (msg.roll, msg.pitch), msg.header.stamp)
+
+    def _offer(self, mode, effort, stamp):
+        """Offer a command to the hold; count, log, release the body or the lockstep wait."""
+        stamp_ns = to_nanoseconds(stamp)
+        accepted, reason = self._hold.offer(mode, effort, stamp_ns, self._stamp_ns)
         if reason == REJECT_MODE:
             self._activity.count_and_error(
                 'efforts_rejected_mode',
-                f'effort rejected: mode {msg.mode}, but the plant is actuated in '
+                f'effort rejected: mode {mode}, but the plant is actuated in '
                 f'{self._actuation} mode ({self._mode})')
         elif reason == REJECT_NON_FINITE:
             self._activity.count_and_error(
-                'efforts_rejected_non_finite', f'effort rejected: {msg.effort} is not finite')
+                'efforts_rejected_non_finite',
+                f'effort rejected: {effort_text(effort)} is not finite')
         elif reason == REJECT_STAMP:
             self._activity.count_and_warn(
                 'efforts_rejected_stamp',
@@ -376,13 +461,16 @@ class SimNode(Node):
 
     def _on_reset(self, request, response):
         try:
-            self._plant.reset(request.beta, request.omega)
+            if self._two_axis:
+                self._plant.reset(pitch=request.beta, pitch_rate=request.omega)
+            else:
+                self._plant.reset(request.beta, request.omega)
         except ValueError as error:
             response.success = False
             response.message = f'reset rejected: {error}'
             self.get_logger().error(response.message)
             return response
-        self._applied = 0.0
+        self._applied = self._zero
         # Efforts stamped before the reset sample answer the previous run.
         self._hold.restart(self._epoch_ns + round((self._k + 1) * NANOSECONDS / self._rate_hz)
                            if self._started else self._hold.run_start_ns)
@@ -415,7 +503,8 @@ class SimNode(Node):
             'samples': published, 'sample_rate_hz': f'{rate:.1f}',
             'real_time_factor_measured': f'{rate / self._rate_hz:.3f}',
             'sim_time': f'{self._plant.t:.3f}', 'actuation': self._actuation,
-            'lockstep': self._lockstep, 'effort': self._applied, 'fallen': self._plant.fallen}
+            'lockstep': self._lockstep, 'effort': effort_text(self._applied),
+            'fallen': self._plant.fallen}
         values.update((name, self._activity.counts[name]) for name in COUNTERS)
         return level, message, values
 

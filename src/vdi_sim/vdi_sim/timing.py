@@ -48,9 +48,16 @@ class PacedSchedule:
 REJECT_MODE, REJECT_NON_FINITE, REJECT_STAMP = 'mode', 'non_finite', 'stamp'
 
 
+def is_finite_effort(effort):
+    """Return whether an effort (a number, or a tuple of the 3-D plant's torques) is finite."""
+    return all(math.isfinite(e) for e in (effort if isinstance(effort, tuple) else (effort,)))
+
+
 class EffortHold:
     """
     The effort applied to the plant: the latest accepted command, held until it times out.
+
+    An effort is a number, or for the 3-D plant a (roll, pitch) tuple; `zero` is its zero.
 
     A command is rejected when its mode is not the plant's actuation, its effort is not finite,
     or its stamp is further than timeout_ns from the latest sample (another clock). A command
@@ -58,15 +65,16 @@ class EffortHold:
     older than timeout_ns at a sample (from its stamp) drops to zero.
     """
 
-    def __init__(self, mode, timeout_ns):
+    def __init__(self, mode, timeout_ns, zero=0.0):
         """Hold efforts of EffortCommand mode code mode; timeout_ns: see the class docstring."""
         self.mode = mode
+        self.zero = zero
         self.timeout_ns = timeout_ns
         self.restart(-math.inf)
 
     def restart(self, run_start_ns):
         """Hold zero; commands stamped before run_start_ns answer the previous run."""
-        self.effort = 0.0
+        self.effort = self.zero
         self.stamp_ns = None     # None: no command held
         self.run_start_ns = run_start_ns
 
@@ -79,7 +87,7 @@ class EffortHold:
         """
         if mode != self.mode:
             return False, REJECT_MODE
-        if not math.isfinite(effort):
+        if not is_finite_effort(effort):
             return False, REJECT_NON_FINITE
         if latest_sample_ns is None:
             return False, ''
@@ -99,12 +107,12 @@ class EffortHold:
         """Return (effort to apply over the interval after sample_ns, whether it timed out)."""
         age = self.age_ns(sample_ns)
         if age is not None and age > self.timeout_ns:
-            self.effort = 0.0
+            self.effort = self.zero
             self.stamp_ns = None
-            return 0.0, True
+            return self.zero, True
         return self.effort, False
 
     def drop(self):
         """Hold zero (e.g. after the integration failed with the held effort)."""
-        self.effort = 0.0
+        self.effort = self.zero
         self.stamp_ns = None
