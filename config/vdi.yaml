@@ -57,6 +57,7 @@
 
 /**/vdi_estimator:
   ros__parameters:
+    axes: 1                    # 1 | 2: also two_axis_inclination from imu/left (read-only)
     mode: closed_form          # closed_form | fused
     actuation: torque          # none | torque | acceleration: what the commands on effort are
     effort_wait: 0.05          # s a set waits for the effort answering the previous one
@@ -76,6 +77,7 @@
     front_frame_id: vdi_front       # expected frame_id of imu/front
     rear_frame_id: vdi_rear
     gyro_frame_id: vdi_gyro
+    left_frame_id: vdi_left         # axes 2
     body_frame_id: vdi_body         # frame_id of the inclination
     queue_depth: 1000               # input and output queue depth: 1 s at 1 kHz (read-only)
 

@@ -56,6 +56,15 @@ clock). ERROR while an accelerometer has been silent for SILENT_AFTER s or the l
 INVALID; WARN while the gyro is silent, the last set was DEGRADED or samples were dropped or
 rejected in the last period.
 
+Two axes (`axes: 2`, vdi-model.md section 9): imu/left (frame `left_frame_id`, rotated by
+`left_rotation`, checked as the other inputs) is matched to each synchronized set by
+`left_sync.LeftMatcher`, and every set also gives a vdi_msgs/TwoAxisInclination on
+`two_axis_inclination` (same stamp, depth `queue_depth`) from `two_axis.TwoAxisClosedForm`
+(`readings.estimate_two_axis_set`), after its inclination. Without imu/left (no publisher, or
+LEFT stale for `gyro_timeout` of sample time) a set is not held back: the roll acceleration
+comes from the gyro's derivative, DEGRADED with that reason, and /diagnostics WARNs and counts
+the sets without LEFT. A set whose LEFT is expected waits for it, as a pair for its gyro.
+
 Calibration services (std_srvs/Trigger), for a body at rest:
 - `estimator/calibrate_gyro`: the mean gyro rate over `calibration_duration` s becomes `gyro_bias`.
 - `estimator/calibrate_accelerometers`: at rest f_front - f_rear must be zero; the mean difference
@@ -97,16 +106,21 @@ from vdi_estimator.applied_effort import EffortHistory, REJECT_MODE, REJECT_NON_
 from vdi_estimator.calibration import RestCalibration
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from vdi_estimator.imu_wire import imu_values, NotLittleEndianCdr, read_imu
-from vdi_estimator.inclination import INCLINATION_FIELDS
+from vdi_estimator.inclination import INCLINATION_FIELDS, TWO_AXIS_INCLINATION_FIELDS
+from vdi_estimator.left_sync import LEFT_DROP_REASONS
 from vdi_estimator.mounting_check import CHECKS, mounting_message, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_KEYS
-from vdi_estimator.parameters import ESTIMATOR_SCHEMA, NO_ACTUATION, SYNC_KEYS
-from vdi_estimator.readings import accel_input, estimate_set, FLAG_REASONS, gyro_input
+from vdi_estimator.parameters import build_left_matcher, build_two_axis_estimator
+from vdi_estimator.parameters import ESTIMATOR_SCHEMA, NO_ACTUATION, SYNC_KEYS, TWO_AXIS_KEYS
+from vdi_estimator.readings import accel_input, estimate_set, estimate_two_axis_set
+from vdi_estimator.readings import FLAG_REASONS, gyro_input
 from vdi_estimator.readings import RestartDetector
 from vdi_estimator.sync import DROP_REASONS, SOURCES
-from vdi_msgs.msg import EffortCommand, Inclination
+from vdi_msgs.msg import EffortCommand, Inclination, TwoAxisInclination
 
 TOPICS = {'front': 'imu/front', 'rear': 'imu/rear', 'gyro': 'gyro'}
+LEFT = 'left'
+INPUT_TOPICS = dict(TOPICS, left='imu/left')   # with axes 2
 STATUS_NAMES = {STATUS_OK: 'OK', STATUS_DEGRADED: 'DEGRADED', STATUS_INVALID: 'INVALID'}
 REJECT_REASONS = ('wrong_frame_id', 'future_stamp', 'malformed')
 SILENT_AFTER = 1.0        # s of wall time without a message: the input is silent
@@ -122,6 +136,10 @@ class EstimatorNode(Node):
         self._table = ParameterTable(ESTIMATOR_SCHEMA)
         values = self._table.declare(self)
         self._estimator = self._sync = self._estimator_args = self._sync_args = None
+        self._axes = values['axes']
+        self._two_axis = self._two_axis_args = self._left_matcher = None
+        self._two_axis_message = TwoAxisInclination()
+        self._last_two_axis = (None, '')   # status and message of the latest two-axis set
         self._mountings = self._monitor = self._monitor_args = None
         self._actuation = self._efforts = self._restart = None
         self._pending = deque()       # sets waiting for the effort answering the previous one
@@ -158,6 +176,12 @@ class EstimatorNode(Node):
                 partial(self._on_gyro if source == 'gyro' else self._on_accel, source),
                 sensor_data_qos(depth), raw=True, event_callbacks=quiet_subscription())
             for source in SOURCES}
+        if self._axes == 2:
+            self._two_axis_publisher = self.create_publisher(
+                TwoAxisInclination, 'two_axis_inclination', depth)
+            self._left_subscription = self.create_subscription(
+                Imu, INPUT_TOPICS[LEFT], partial(self._on_accel, LEFT), sensor_data_qos(depth),
+                raw=True, event_callbacks=quiet_subscription())
         services = ReentrantCallbackGroup()
         self._calibration_services = [
             self.create_service(Trigger, 'estimator/calibrate_gyro',
@@ -169,14 +193,23 @@ class EstimatorNode(Node):
         self.get_logger().info(
             f"mode {values['mode']}, actuation {values['actuation']}, "
             f"l = {values['sensor_distance']} m, "
-            f"d = {values['sensor_baseline']} m; inputs "
-            + ', '.join(self.resolve_topic_name(topic) for topic in TOPICS.values()))
+            f"d = {values['sensor_baseline']} m, axes {self._axes}; inputs "
+            + ', '.join(self.resolve_topic_name(topic) for topic in self._input_topics()))
+
+    def _input_topics(self):
+        return INPUT_TOPICS.values() if self._axes == 2 else TOPICS.values()
 
     # Parameters -----------------------------------------------------------------------------
 
     def _apply(self, values):
         """Take over the parameter values; rebuild the estimator and synchronizer if needed."""
-        self._frame_ids = {source: values[f'{source}_frame_id'] for source in SOURCES}
+        self._frame_ids = {source: values[f'{source}_frame_id'] for source in (*SOURCES, LEFT)}
+        self._accel_bias = (values['accel_bias_front'], values['accel_bias_rear'])
+        two_axis_args = {key: values[key] for key in TWO_AXIS_KEYS}
+        if two_axis_args != self._two_axis_args:
+            self._drain(force=True)
+            self._two_axis = build_two_axis_estimator(values)
+            self._two_axis_args = two_axis_args
         self._accel_default = values['accel_noise_variance']
         self._gyro_default = values['gyro_noise_variance']
         self._max_future_ns = int(values['max_future'] * 1e9)
@@ -199,11 +232,13 @@ class EstimatorNode(Node):
         if sync_args != self._sync_args:
             self._retire_synchronizer()
             self._sync = build_synchronizer(values)
+            self._left_matcher = build_left_matcher(values)
             self._sync_args = sync_args
         self._message.header.frame_id = values['body_frame_id']
         mountings = {source: Mounting(values[f'{source}_rotation']) for source in SOURCES}
         monitor_args = ([m.rpy for m in mountings.values()], values['sensor_distance'],
                         values['sensor_baseline'])
+        self._left_mounting = Mounting(values['left_rotation'])
         if monitor_args != self._monitor_args:
             self._mountings = mountings
             self._monitor = MountingMonitor((values['sensor_distance'],
@@ -239,14 +274,20 @@ class EstimatorNode(Node):
         if sample is None:
             return
         stamp, values = sample
-        reading, flags = to_input(values, default_variance, self._mountings[source])
+        mounting = self._left_mounting if source == LEFT else self._mountings[source]
+        reading, flags = to_input(values, default_variance, mounting)
         for reason, detail in flags:
             if reason == 'unknown_covariance':   # normal for many drivers: counted only
                 self._activity.count(('flagged', source, reason))
             else:
-                self._activity.count_and_warn(('flagged', source, reason),
-                                              f'{TOPICS[source]}: {detail}, the set is INVALID')
-        self._push(source, stamp, reading)
+                self._activity.count_and_warn(
+                    ('flagged', source, reason),
+                    f'{INPUT_TOPICS[source]}: {detail}, the set is INVALID')
+        if source == LEFT:
+            self._publish_two_axis(self._left_matcher.push_left(
+                stamp[0] + stamp[1] * 1e-9, reading, self._left_expected()))
+        else:
+            self._push(source, stamp, reading)
 
     def _accept(self, source, data):
         """Return ((sec, nanosec), values) of a serialized Imu if it is acceptable, else None."""
@@ -284,7 +325,7 @@ class EstimatorNode(Node):
     def _reject(self, source, reason, detail):
         self._activity.count('problems')
         self._activity.count_and_warn(('rejected', source, reason),
-                                      f'{TOPICS[source]}: rejected, {detail}')
+                                      f'{INPUT_TOPICS[source]}: rejected, {detail}')
 
     def _push(self, source, stamp, data):
         t = stamp[0] + stamp[1] * 1e-9
@@ -295,6 +336,8 @@ class EstimatorNode(Node):
             self._drain(force=True)
             self._sync.reset()
             self._estimator.reset()
+            self._two_axis.reset()
+            self._left_matcher.reset()
             self._monitor.reset()
             if self._efforts is not None:
                 self._efforts.reset()
@@ -369,10 +412,39 @@ class EstimatorNode(Node):
         self._activity.count(('status', estimate.status))
         if estimate.status != self._last_status or estimate.message != self._last_message:
             self._log_status_change(estimate)
+        if self._axes == 2:
+            self._publish_two_axis(self._left_matcher.push_set(sample_set.stamp, sample_set,
+                                                               self._left_expected()))
         if self._calibration is not None and self._calibration.add(
                 sample_set.stamp, sample_set.front[1], sample_set.rear[1],
                 sample_set.gyro[1][:2] if sample_set.gyro_valid else None):
             self._finish_calibration(True)
+
+    def _left_expected(self):
+        """Return True while imu/left has a publisher: a set then waits for its LEFT."""
+        return self._left_subscription.get_publisher_count() > 0
+
+    def _publish_two_axis(self, released):
+        """Estimate and publish the two-axis inclination of each (stamp, set, LEFT) released."""
+        msg = self._two_axis_message
+        msg.header.frame_id = self._message.header.frame_id
+        for _, sample_set, left in released:
+            (sec, nanosec), _ = sample_set.front
+            estimate = estimate_two_axis_set(self._two_axis, sample_set, left, self._accel_bias)
+            msg.header.stamp.sec = sec
+            msg.header.stamp.nanosec = nanosec
+            TWO_AXIS_INCLINATION_FIELDS.to_message(estimate, msg)
+            msg.dea.x, msg.dea.y, msg.dea.z = estimate.dea
+            self._two_axis_publisher.publish(msg)
+            self._activity.count(('two_axis_status', estimate.status))
+            if (estimate.status, estimate.message) != self._last_two_axis:
+                self._last_two_axis = (estimate.status, estimate.message)
+                text = STATUS_NAMES[estimate.status] + (
+                    f': {estimate.message}' if estimate.message else '')
+                if self._activity.due(('two_axis_status', estimate.status, estimate.message)):
+                    log = (self.get_logger().info if estimate.status == STATUS_OK
+                           else self.get_logger().warning)
+                    log(f'two-axis status {text}{self._activity.suffix}')
 
     def _check_mounting(self, t, front, front_variance, rear, rear_variance, body_rates,
                         estimate):
@@ -496,6 +568,8 @@ class EstimatorNode(Node):
                 values[f'{topic} rejected {reason}'] = counts['rejected', source, reason]
             for reason in FLAG_REASONS:
                 values[f'{topic} flagged {reason}'] = counts['flagged', source, reason]
+        if self._axes == 2:
+            self._report_two_axis(values, period, now, drops)
         values['calibration'] = ('idle' if self._calibration is None
                                  else f'{self._calibration.kind} running')
         values['mounting'] = (self._monitor.details if self._mounting_failed
@@ -506,18 +580,42 @@ class EstimatorNode(Node):
             silent, period.changes['dropped'] + period.changes['problems'])
         return level, message, values
 
+    def _report_two_axis(self, values, period, now, drops):
+        """Add the two-axis values (axes 2) to the diagnostics."""
+        status, message = self._last_two_axis
+        counts = self._activity.counts
+        values['two-axis status'] = STATUS_NAMES.get(status, 'none yet')
+        values['two-axis status_message'] = message
+        for code, name in STATUS_NAMES.items():
+            values[f'two-axis sets {name}'] = counts['two_axis_status', code]
+        values['two-axis sets without LEFT'] = self._left_matcher.released_without_left
+        topic = INPUT_TOPICS[LEFT]
+        values[f'{topic} rate (Hz)'] = f"{period.rate(('received', LEFT)):.1f}"
+        values[f'{topic} publishers'] = self._left_subscription.get_publisher_count()
+        for reason in LEFT_DROP_REASONS:
+            values[f'{topic} dropped {reason}'] = self._left_matcher.drops[reason]
+        for reason in REJECT_REASONS:
+            values[f'{topic} rejected {reason}'] = counts['rejected', LEFT, reason]
+        for reason in FLAG_REASONS:
+            values[f'{topic} flagged {reason}'] = counts['flagged', LEFT, reason]
+
     def _summary(self, silent, new_problems):
         """Return the diagnostic level and message: the most severe condition first."""
         accel_silent = [(s, age) for s, age in silent if s != 'gyro']
+        two_axis_status, two_axis_message = self._last_two_axis
         if accel_silent:
             return DiagnosticStatus.ERROR, '; '.join(
                 f'no data on {TOPICS[s]} for {age:.1f} s' for s, age in accel_silent)
         if self._last_status == STATUS_INVALID:
             return DiagnosticStatus.ERROR, f'INVALID: {self._last_message}'
+        if two_axis_status == STATUS_INVALID:
+            return DiagnosticStatus.ERROR, f'two-axis INVALID: {two_axis_message}'
         if silent:
             return DiagnosticStatus.WARN, f'no data on gyro for {silent[0][1]:.1f} s'
         if self._last_status == STATUS_DEGRADED:
             return DiagnosticStatus.WARN, f'DEGRADED: {self._last_message}'
+        if two_axis_status == STATUS_DEGRADED:
+            return DiagnosticStatus.WARN, f'two-axis DEGRADED: {two_axis_message}'
         if new_problems:
             return DiagnosticStatus.WARN, (f'{new_problems} input samples dropped or rejected '
                                            'in the last period')

@@ -6,12 +6,16 @@ harness twin of a ROS run and the offline tools resolve parameter files against 
 builders turn resolved values into the estimator and the synchronizer, the same for all.
 """
 
+from dataclasses import replace
+
 from vdi_common.actuation import ACTUATIONS
 from vdi_common.mounting import mounting_parameters
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_estimator import ESTIMATOR_MODES, make_estimator
 from vdi_estimator.closed_form import CENTRIPETAL_SOURCES
+from vdi_estimator.left_sync import LeftMatcher
 from vdi_estimator.sync import StampSynchronizer
+from vdi_estimator.two_axis import DEFAULT_LEFT_OFFSET, TwoAxisClosedForm
 
 # The parameters each built object depends on: a change of one of them rebuilds it.
 ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'centripetal_source',
@@ -20,6 +24,7 @@ ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'cent
 # The estimator's `actuation` values: an actuation of vdi_common.actuation, or none.
 NO_ACTUATION = 'none'
 SYNC_KEYS = ('sync_tolerance', 'gyro_timeout', 'max_future')
+TWO_AXIS_KEYS = ('sensor_distance', 'sensor_baseline', 'left_offset', 'min_g_tilde', 'gyro_bias')
 
 
 def estimator_arguments(values):
@@ -44,11 +49,24 @@ def build_synchronizer(values):
                              future_tolerance=values['max_future'])
 
 
+def build_two_axis_estimator(values):
+    """Return the two-axis closed form (vdi-model.md section 9) the values describe."""
+    return TwoAxisClosedForm((values['sensor_distance'], values['sensor_baseline']),
+                             values['left_offset'], values['min_g_tilde'],
+                             (0.0, values['gyro_bias'], 0.0))
+
+
+def build_left_matcher(values):
+    """Return the matcher of imu/left to the synchronized sets (the gyro's tolerances)."""
+    return LeftMatcher(values['sync_tolerance'], values['gyro_timeout'])
+
+
 def check_estimator_parameters(values):
     """Return why the estimator cannot run with these values, or None."""
     try:
         build_estimator(values)
         build_synchronizer(values)
+        build_two_axis_estimator(values)
     except ImportError as error:
         return f"parameter 'mode': '{values['mode']}' is not available ({error})"
     except ValueError as error:
@@ -56,9 +74,17 @@ def check_estimator_parameters(values):
     return None
 
 
+_MOUNTING_ROWS = mounting_parameters(read_only=False)
 ESTIMATOR_SCHEMA = Schema([
     *SHARED_PARAMETERS,
-    *mounting_parameters(read_only=False),
+    *_MOUNTING_ROWS,
+    replace(_MOUNTING_ROWS[0], name='left_rotation',
+            description=_MOUNTING_ROWS[0].description.replace('vdi_front', 'vdi_left')),
+    Parameter('left_offset', DEFAULT_LEFT_OFFSET,
+              'w, m: P to the LEFT accelerometer along y_b (axes 2)', low=1e-3, high=100.0),
+    Parameter('axes', 1, '1: inclination only; 2: also two_axis_inclination (roll and pitch, '
+              'vdi-model.md section 9) from imu/left besides front, rear and a 3-axis gyro',
+              low=1, high=2, read_only=True),
     Parameter('mode', 'closed_form', 'estimator: closed form (paper) or fused',
               choices=ESTIMATOR_MODES),
     Parameter('centripetal_source', 'accelerometers',
@@ -109,6 +135,7 @@ ESTIMATOR_SCHEMA = Schema([
     Parameter('front_frame_id', 'vdi_front', 'frame_id expected on imu/front'),
     Parameter('rear_frame_id', 'vdi_rear', 'frame_id expected on imu/rear'),
     Parameter('gyro_frame_id', 'vdi_gyro', 'frame_id expected on gyro'),
+    Parameter('left_frame_id', 'vdi_left', 'frame_id expected on imu/left (axes 2)'),
     Parameter('body_frame_id', 'vdi_body', 'frame_id of the inclination'),
     Parameter('queue_depth', 1000,
               'depth of the input subscriptions and the inclination publisher (bursts, stalls)',

@@ -151,3 +151,25 @@ def estimate_sets(estimator, sample_sets, applied_effort=None):
     stamps = np.array([sample_set.stamp for sample_set in sample_sets])
     return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid,
                            applied_effort)
+
+
+def estimate_two_axis_set(estimator, sample_set, left, accel_bias=((0.0,) * 3, (0.0,) * 3)):
+    """
+    Return the two_axis.TwoAxisClosedForm estimate of a sync.SampleSet and its LEFT input.
+
+    left: the (reading, variance) accel_input gives for imu/left, or None (the estimator then
+    takes the roll acceleration from the gyro, DEGRADED). accel_bias: the [x, y, z] biases of
+    front and rear in vdi_body, subtracted as the planar estimators do. A set without a valid
+    gyro has no body rates: INVALID, the two-axis form needs all three.
+    """
+    front, front_variance = sample_set.front[1]
+    rear, rear_variance = sample_set.rear[1]
+    front = [f - b for f, b in zip(front, accel_bias[0])]
+    rear = [r - b for r, b in zip(rear, accel_bias[1])]
+    if sample_set.gyro_valid:
+        rates, rate_variances = sample_set.gyro[1][2]
+    else:
+        rates = rate_variances = (math.nan,) * 3
+    reading, left_variance = (None, front_variance) if left is None else left
+    return estimator.update(sample_set.stamp, front, rear, reading, rates,
+                            (front_variance, rear_variance, left_variance), rate_variances)
