@@ -100,6 +100,7 @@
     input_timeout: 0.1         # s of node time without a usable inclination: STALE_INPUT, effort 0
     enabled: true              # false: HOLD, effort 0
     forward_command_topic: ''  # e.g. /effort_controller/commands (ros2_control); empty: off
+    axes: 1                    # 1 | 2: two_axis_inclination -> two_axis_effort (torque; read-only)
     # Mode presets (additions to ros-api.md): the paper's gains, projection bounds around the
     # default plant, effort limits. Changing one takes effect at the next switch to its mode.
     torque:                    # vdi-model.md section 5; theta_hat = [K_d, m r_C, I_O]

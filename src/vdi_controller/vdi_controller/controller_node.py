@@ -18,8 +18,16 @@ INVALID inclinations are never acted on: the effort last sent stays, and is sent
 with theirs (only on `effort`: a lockstep sim waiting for the answer steps on at once), they
 are counted and warned about, and the adaptation does not integrate across them. The same holds
 for an inclination whose fields the law needs are not finite (beta is NaN when the DEA tilt is
-unknown). A run of them is no input: STALE_INPUT follows after input_timeout. DEGRADED inclinations are acted on. In controller/state, error and
-filtered_error are NaN whenever the law was not evaluated.
+unknown). A run of them is no input: STALE_INPUT follows after input_timeout. DEGRADED
+inclinations are acted on. In controller/state, error and filtered_error are NaN whenever the
+law was not evaluated.
+
+Two axes (`axes: 2`, torque mode only): the input is `two_axis_inclination` and the answer
+`two_axis_effort`, from vdi_controller.two_axis.TwoAxisTorqueController (the torque law on roll
+and on pitch, one shared theta_hat); the statuses above hold for the pair (FALLEN when either
+axis is beyond max_inclination, effort_limit per axis), the forward copy has two elements
+[roll, pitch], and controller/state is not published (it has one axis): /diagnostics gives
+both axes' status and effort.
 
 Parameters: the contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min,
 theta_hat_max, effort_limit, max_inclination) are always those of the active mode. Each mode
@@ -55,9 +63,11 @@ from vdi_controller.adaptive import STATUS_HOLD, STATUS_STALE_INPUT
 from vdi_controller.parameters import build_controller, CONTROLLER_SCHEMA, LAW_PARAMETERS
 from vdi_controller.parameters import MODE_PARAMETERS
 from vdi_controller.presets import PRESETS
+from vdi_controller.two_axis import TwoAxisControl
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_OK
-from vdi_estimator.inclination import INCLINATION_FIELDS
-from vdi_msgs.msg import ControllerState, EffortCommand, Inclination
+from vdi_estimator.inclination import INCLINATION_FIELDS, TWO_AXIS_INCLINATION_FIELDS
+from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, TwoAxisEffort
+from vdi_msgs.msg import TwoAxisInclination
 
 # Sensor-data QoS, but 1 s deep at 1 kHz: the default depth of 5 drops under a stall.
 INPUT_DEPTH = 1000
@@ -101,33 +111,49 @@ class ControllerNode(Node):
         self._activity = Activity(self.get_logger(), LOG_PERIOD)
         self._last_rejection = ''
 
-        self._command = EffortCommand()
+        self._two_axis = self._table.values['axes'] == 2
+        self._command = TwoAxisEffort() if self._two_axis else EffortCommand()
         self._state = ControllerState()
-        self._forward = Float64MultiArray(data=[0.0])
-        self._effort_publisher = self.create_publisher(EffortCommand, 'effort', 10,
-                                                       event_callbacks=quiet_publisher())
-        self._state_publisher = self.create_publisher(ControllerState, 'controller/state', 10,
-                                                      event_callbacks=quiet_publisher())
+        self._forward = Float64MultiArray(data=[0.0, 0.0] if self._two_axis else [0.0])
+        self._effort_publisher = self.create_publisher(
+            TwoAxisEffort if self._two_axis else EffortCommand,
+            'two_axis_effort' if self._two_axis else 'effort', 10,
+            event_callbacks=quiet_publisher())
+        self._state_publisher = None if self._two_axis else self.create_publisher(
+            ControllerState, 'controller/state', 10, event_callbacks=quiet_publisher())
         self._forward_publisher = None
         self._watchdog = None
         self._configure_forward_publisher()
         self._configure_watchdog()
-        self.create_subscription(
-            Inclination, 'inclination', self._on_inclination, sensor_data_qos(INPUT_DEPTH),
-            event_callbacks=quiet_subscription())
+        if self._two_axis:
+            self.create_subscription(
+                TwoAxisInclination, 'two_axis_inclination', self._on_two_axis_inclination,
+                sensor_data_qos(INPUT_DEPTH), event_callbacks=quiet_subscription())
+        else:
+            self.create_subscription(
+                Inclination, 'inclination', self._on_inclination, sensor_data_qos(INPUT_DEPTH),
+                event_callbacks=quiet_subscription())
         self.create_service(Trigger, 'controller/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._report)
         self.add_pre_set_parameters_callback(self._load_mode_presets)
         self.add_post_set_parameters_callback(self._apply_parameters)
         values = self._table.values
         self.get_logger().info(
-            f"{values['mode']} mode (alpha {values['alpha']}, k {values['k']}, gamma "
-            f"{values['gamma']}, effort limit {values['effort_limit']}), "
+            f"{values['mode']} mode, axes {values['axes']} (alpha {values['alpha']}, "
+            f"k {values['k']}, gamma {values['gamma']}, effort limit {values['effort_limit']}), "
             f"{'enabled' if values['enabled'] else 'disabled'}; waiting for inclination")
 
     # Inputs.
 
     def _on_inclination(self, msg):
+        self._on_input(msg, INCLINATION_FIELDS.from_message)
+
+    def _on_two_axis_inclination(self, msg):
+        self._on_input(msg, lambda m: TWO_AXIS_INCLINATION_FIELDS.from_message(
+            m, dea=(m.dea.x, m.dea.y, m.dea.z)))
+
+    def _on_input(self, msg, estimate_of):
+        """Answer an inclination message; estimate_of(msg) is its pure estimate."""
         self._activity.count('received')
         stamp = msg.header.stamp
         t = to_seconds(stamp)
@@ -140,7 +166,7 @@ class ControllerNode(Node):
             self._input_received()
             self._publish(stamp, self._zero_effort(STATUS_FALLEN if self._fallen else STATUS_HOLD))
             return
-        output = self._controller.update(t, INCLINATION_FIELDS.from_message(msg))
+        output = self._controller.update(t, estimate_of(msg))
         if output.status == STATUS_HOLD:
             self._reject('unusable', f'inclination ignored: {output.message}')
             self._answer_unchanged(stamp)
@@ -190,7 +216,7 @@ class ControllerNode(Node):
         self._restart(self._clock.now())
         response.success = True
         response.message = ('adaptive estimates reset to theta_hat_initial '
-                            f'{list(self._controller.theta_hat)}'
+                            f'{list(self._theta_hat())}'
                             + ('; FALLEN cleared' if was_fallen else ''))
         self.get_logger().info(response.message)
         return response
@@ -202,12 +228,17 @@ class ControllerNode(Node):
         self._status = output.status
         command = self._command
         command.header.stamp = stamp
-        command.mode = self._mode_code
-        command.effort = output.effort
+        if self._two_axis:
+            command.roll, command.pitch = output.effort
+        else:
+            command.mode = self._mode_code
+            command.effort = output.effort
         self._effort_publisher.publish(command)
         if self._forward_publisher is not None:
-            self._forward.data[0] = output.effort
+            self._forward.data = list(output.effort) if self._two_axis else [output.effort]
             self._forward_publisher.publish(self._forward)
+        if self._state_publisher is None:
+            return
         state = CONTROL_FIELDS.to_message(output, self._state)
         state.header.stamp = stamp
         state.mode = self._mode_code
@@ -217,11 +248,20 @@ class ControllerNode(Node):
         """Send the effort last sent again (0 before any), stamped as the sample it answers."""
         command = self._command
         command.header.stamp = stamp
-        command.mode = self._mode_code
+        if not self._two_axis:
+            command.mode = self._mode_code
         self._effort_publisher.publish(command)
+
+    def _theta_hat(self):
+        """Return the adaptive estimate (with axes 2: the roll axis's, shared by default)."""
+        return (self._controller.axes[0] if self._two_axis else self._controller).theta_hat
 
     def _zero_effort(self, status):
         """Return the output of a sample the law was not evaluated on: effort 0, no error."""
+        if self._two_axis:
+            return TwoAxisControl(*(ControlOutput(0.0, 0.0, False, math.nan, math.nan,
+                                                  axis.theta_hat, status)
+                                    for axis in self._controller.axes))
         return ControlOutput(0.0, 0.0, False, math.nan, math.nan, self._controller.theta_hat,
                              status)
 
@@ -254,13 +294,19 @@ class ControllerNode(Node):
             level, message = WARN, f'active; {rejected_now} inclinations ignored'
         else:
             level, message = OK, 'active'
-        return level, message, {
+        report = {
             'status': STATUS_NAMES[status], 'mode': values['mode'],
             'enabled': values['enabled'], 'input rate (Hz)': f'{rate:.1f}',
             **{kind: self._activity.counts[kind] for kind in COUNTERS},
-            'last ignored inclination': self._last_rejection,
-            'effort': self._command.effort, 'theta_hat': list(self._controller.theta_hat),
-        }
+            'last ignored inclination': self._last_rejection}
+        if self._two_axis:
+            report.update({'axes': 2, 'effort roll': self._command.roll,
+                           'effort pitch': self._command.pitch,
+                           'theta_hat roll': list(self._controller.axes[0].theta_hat),
+                           'theta_hat pitch': list(self._controller.axes[1].theta_hat)})
+        else:
+            report.update({'effort': self._command.effort, 'theta_hat': list(self._theta_hat())})
+        return level, message, report
 
     # Parameters.
 

@@ -17,6 +17,7 @@ from vdi_common.actuation import ACTUATIONS
 from vdi_common.schema import Parameter, Schema, SHARED_PARAMETERS
 from vdi_controller.adaptive import ACCELERATION_TARGETS, make_controller
 from vdi_controller.presets import PRESETS, THETA_HAT_ORDER
+from vdi_controller.two_axis import TwoAxisTorqueController
 
 DEFAULT_MODE = 'torque'
 # The parameters that differ per mode: (description, low, high).
@@ -76,6 +77,9 @@ def _rows():
         Parameter('enabled', True, 'act on inclinations; false: HOLD with effort 0'),
         Parameter('forward_command_topic', '', 'also publish the effort there as '
                   'std_msgs/Float64MultiArray (ros2_control effort controller); empty: off'),
+        Parameter('axes', 1, '1: inclination -> effort; 2: two_axis_inclination -> '
+                  'two_axis_effort, the torque law on roll and pitch with one shared theta_hat '
+                  '(torque mode only)', low=1, high=2, read_only=True),
     ]
     return rows
 
@@ -92,13 +96,22 @@ def controller_arguments(values, preset=None):
 
 
 def build_controller(values, preset=None):
-    """Return the pure controller of the active mode, or of a preset's mode with its values."""
+    """
+    Return the pure controller of the active mode, or of a preset's mode with its values.
+
+    With axes 2 the active one is a TwoAxisTorqueController of the torque mode's values.
+    """
     mode, arguments = controller_arguments(values, preset)
+    if preset is None and values['axes'] == 2:
+        return TwoAxisTorqueController(**arguments)
     return make_controller(mode, **arguments)
 
 
 def check_controller_parameters(values):
     """Return why the whole parameter set cannot run, or None."""
+    if values['axes'] == 2 and values['mode'] != 'torque':
+        return ("parameter 'mode': axes 2 runs the torque law only (two_axis_effort is a "
+                'torque about x_b and y_b)')
     for preset in (None, *PRESETS):
         try:
             build_controller(values, preset)

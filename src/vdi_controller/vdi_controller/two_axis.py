@@ -32,7 +32,7 @@ as long as the fallen one stays latched (until reset).
 from dataclasses import dataclass, replace
 import math
 
-from vdi_controller.adaptive import STATUS_FALLEN
+from vdi_controller.adaptive import STATUS_ACTIVE, STATUS_FALLEN, STATUS_HOLD
 from vdi_controller.adaptive import TorqueController
 
 MSG_OTHER_AXIS_FALLEN = 'the other axis is beyond max_inclination'
@@ -64,6 +64,26 @@ class TwoAxisControl:
     def fallen(self):
         """Return True when either axis has latched FALLEN."""
         return self.roll.fallen or self.pitch.fallen
+
+    @property
+    def status(self):
+        """Return the status of the pair: FALLEN, else HOLD if an axis holds, else the axes'."""
+        statuses = {self.roll.status, self.pitch.status}
+        for status in (STATUS_FALLEN, STATUS_HOLD):
+            if status in statuses:
+                return status
+        return statuses.pop() if len(statuses) == 1 else STATUS_ACTIVE
+
+    @property
+    def message(self):
+        """Return the axes' messages, each named by its axis ('' when both are empty)."""
+        return '; '.join(f'{name}: {out.message}' for name, out in
+                         (('roll', self.roll), ('pitch', self.pitch)) if out.message)
+
+    @property
+    def saturated(self):
+        """Return True when either axis's effort was limited."""
+        return self.roll.saturated or self.pitch.saturated
 
 
 class TwoAxisTorqueController:
