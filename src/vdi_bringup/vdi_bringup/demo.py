@@ -1,7 +1,7 @@
 """
 The closed-loop demo: the paper's experiments through ROS, next to the pure harness.
 
-usage: demo [torque|acceleration|upright] [--angles DEG ...] [--duration S] [-o DIR]
+usage: demo [torque|acceleration|upright|two-axis] [--angles DEG ...] [--duration S] [-o DIR]
 
 For each initial angle it starts the mode's system file (config/torque_demo.yaml or
 config/acceleration_demo.yaml: sim, estimator and controller in lockstep on simulated time, as
@@ -11,6 +11,13 @@ reaches the duration. Then it writes the figures of every run (`plot`), runs the
 in the pure harness (vdi_controller.harness, with the parameters the nodes had), and prints a
 table: ROS run, harness, their difference, and the paper's figures. Output in DIR (default
 out/MODE).
+
+two-axis (vdi-model.md section 9): config/two_axis_demo.yaml (the MuJoCo sim, estimator and
+controller with axes 2) from roll 6 deg, pitch 8 deg on each base of TWO_AXIS_BASES (still, and
+ship-like: surge, sway and heave sines of different periods); the table gives, per base, the
+settling time into the 0.5 deg cone (tilt of z_b from the DEA, from two_axis_truth), the max and
+RMS tilt after it, the peak torque per axis, and the same of the pure twin
+(vdi_controller.two_axis_harness with the nodes' parameters), and the RMS of their difference.
 """
 
 import argparse
@@ -32,6 +39,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from tqdm import tqdm
+from vdi_analysis.bag import read_messages
+from vdi_analysis.parameter_files import node_parameters
 from vdi_analysis.runs import load_run, summarize
 from vdi_bringup.bringup import Supervisor
 from vdi_bringup.plot import write_figures
@@ -40,6 +49,9 @@ from vdi_bringup.reference import scenario_from_system
 from vdi_bringup.system import load_system
 from vdi_common.spin import spin_until
 from vdi_controller.harness import run_closed_loop
+from vdi_controller.parameters import controller_arguments, CONTROLLER_SCHEMA
+from vdi_controller.two_axis_harness import run_two_axis, TwoAxisRun
+from vdi_sim.parameters import base_profile, SIM_SCHEMA
 
 DEMOS = {
     # demo: (system file, its parameter changes, initial angles in deg, the paper's figures,
@@ -70,6 +82,31 @@ EXPECTED_SUBSCRIBERS = {
     '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/gyro': 2, '/vdi/truth': 1,
     '/vdi/inclination': 2, '/vdi/effort': 2, '/vdi/controller/state': 1,
 }
+TWO_AXIS = 'two-axis'
+TWO_AXIS_SYSTEM = 'two_axis_demo.yaml'
+# The bases of the two-axis demo: sim parameter changes. ship: surge, sway and heave sines.
+TWO_AXIS_BASES = {
+    'still': {},
+    'ship': {'base_profile': 'sine', 'base_amplitude': 1.5, 'base_period': 5.0,
+             'sway_amplitude': 1.0, 'sway_period': 7.0, 'heave_amplitude': 1.0,
+             'heave_period': 4.0},
+}
+TWO_AXIS_SETTLE = 2.5   # s: the acceptance time of issue 15, from which max and RMS tilt count
+TWO_AXIS_RECORDED = {
+    '/vdi/imu/front': 'sensor_msgs/msg/Imu',
+    '/vdi/imu/rear': 'sensor_msgs/msg/Imu',
+    '/vdi/imu/left': 'sensor_msgs/msg/Imu',
+    '/vdi/gyro': 'sensor_msgs/msg/Imu',
+    '/vdi/truth': 'vdi_msgs/msg/PendulumState',
+    '/vdi/two_axis_truth': 'vdi_msgs/msg/TwoAxisInclination',
+    '/vdi/two_axis_inclination': 'vdi_msgs/msg/TwoAxisInclination',
+    '/vdi/two_axis_effort': 'vdi_msgs/msg/TwoAxisEffort',
+}
+TWO_AXIS_EXPECTED_SUBSCRIBERS = {
+    '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/imu/left': 2, '/vdi/gyro': 2,
+    '/vdi/truth': 1, '/vdi/two_axis_truth': 1, '/vdi/two_axis_inclination': 2,
+    '/vdi/two_axis_effort': 2,
+}
 # Time for the other processes' views of the graph to catch up with the demo's own.
 DISCOVERY_SETTLE = 1.0
 STARTUP_TIMEOUT = 60.0
@@ -84,8 +121,9 @@ def config_dir():
 class DemoWatch(Node):
     """Watch the graph and the simulated time (/clock); unpause the sim."""
 
-    def __init__(self, context):
+    def __init__(self, context, expected_subscribers):
         super().__init__('vdi_demo_watch', namespace='vdi', context=context)
+        self.expected_subscribers = expected_subscribers
         self.now = 0.0
         self.create_subscription(Clock, '/clock', self._on_clock, qos_profile_sensor_data)
         self._set_parameters = self.create_client(SetParameters, 'vdi_sim/set_parameters')
@@ -95,7 +133,7 @@ class DemoWatch(Node):
 
     def everyone_discovered(self):
         return all(self.count_subscribers(topic) >= count
-                   for topic, count in EXPECTED_SUBSCRIBERS.items())
+                   for topic, count in self.expected_subscribers.items())
 
     def unpause_sim(self):
         request = SetParameters.Request(
@@ -103,19 +141,20 @@ class DemoWatch(Node):
         return self._set_parameters.call_async(request)
 
 
-def record_options(bag):
+def record_options(bag, recorded=RECORDED):
     """Return the options of `record` that subscribe to the demo's topics from the start."""
-    return argparse.Namespace(all=False, topics=[], types=list(RECORDED.items()),
+    return argparse.Namespace(all=False, topics=[], types=list(recorded.items()),
                               output=bag, duration=None, queue=DEFAULT_QUEUE)
 
 
-def run_through_ros(system, bag, duration, label, log):
+def run_through_ros(system, bag, duration, label, log, recorded=RECORDED,
+                    expected_subscribers=EXPECTED_SUBSCRIBERS):
     """Run the system until the simulated time reaches duration, recording bag; return ok."""
     context = Context()
     rclpy.init(context=context)
     with contextlib.redirect_stdout(log):
-        recorder = Recorder(context, record_options(bag))
-    watch = DemoWatch(context)
+        recorder = Recorder(context, record_options(bag, recorded))
+    watch = DemoWatch(context, expected_subscribers)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(recorder)
     executor.add_node(watch)
@@ -192,14 +231,127 @@ def format_row(label, ros, harness, difference, run):
             f'{math.degrees(difference):.4f} | {end_state(run)} |')
 
 
+def two_axis_twin(system, duration):
+    """Return the pure two-axis run (TwoAxisRun) of the system's sim and controller parameters."""
+    def parameters(name):
+        spec = system.node(name)
+        return node_parameters(spec.parameter_files, f'/vdi/{name}', spec.parameter_overrides)
+    sim = SIM_SCHEMA.resolve(parameters('vdi_sim'))
+    _, gains = controller_arguments(CONTROLLER_SCHEMA.resolve(parameters('vdi_controller')))
+    return run_two_axis(roll=sim['initial_roll'], pitch=sim['initial_beta'], duration=duration,
+                        rate_hz=sim['rate_hz'], substeps=sim['substeps'],
+                        profile=base_profile(sim), seed=sim['seed'],
+                        model_file=sim['model_file'] or None, controller_arguments=gains)
+
+
+def two_axis_series(bag):
+    """Return the TwoAxisRun of a two-axis bag (truth, estimates and torques by stamp)."""
+    rows = {'truth': {}, 'estimate': {}, 'effort': {}}
+    topics = {'/vdi/two_axis_truth': 'truth', '/vdi/two_axis_inclination': 'estimate',
+              '/vdi/two_axis_effort': 'effort', '/vdi/truth': 'fallen'}
+    fell = False
+    for topic, _, _, msg in read_messages(bag, topics):
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        kind = topics[topic]
+        if kind == 'fallen':
+            fell = fell or bool(msg.fallen)
+        elif kind == 'effort':
+            rows['effort'][stamp] = (msg.roll, msg.pitch)
+        else:
+            rows[kind][stamp] = (math.acos(min(1.0, msg.dea.z)), msg.roll, msg.pitch)
+    stamps = sorted(rows['truth'])
+    truth = np.array([rows['truth'][s] for s in stamps])
+    estimate = np.array([rows['estimate'].get(s, (math.nan,) * 3) for s in stamps])
+    effort = np.array([rows['effort'].get(s, (math.nan, math.nan)) for s in stamps])
+    return TwoAxisRun((np.array(stamps) - stamps[0]) * 1e-9, *truth.T, estimate[:, 1],
+                      estimate[:, 2], effort, fell)
+
+
+def cone_summary(run):
+    """Return settle s, max and RMS tilt from TWO_AXIS_SETTLE s on (deg), peak torques, fell."""
+    settle = run.settling_time()
+    peaks = np.nanmax(np.abs(run.effort), axis=0)
+    after = np.degrees(run.tilt[run.t >= TWO_AXIS_SETTLE])
+    return (f"{'    -' if math.isinf(settle) else f'{settle:5.2f}'} | {after.max():5.3f} | "
+            f'{math.sqrt(np.mean(after ** 2)):5.3f} | {peaks[0]:6.1f} | {peaks[1]:6.1f} | '
+            f'{"yes" if run.fell else "no "}')
+
+
+def write_two_axis_figure(series, output):
+    """Write roll, pitch (truth and estimate) and the torques of every base; return the path."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot
+    figure, (angles, torques) = pyplot.subplots(2, 1, sharex=True, figsize=(9, 7))
+    for base, run in series.items():
+        for axis, style in (('roll', '-'), ('pitch', '--')):
+            angles.plot(run.t, np.degrees(getattr(run, axis)), style, label=f'{base} {axis}')
+            angles.plot(run.t, np.degrees(getattr(run, f'{axis}_estimate')), style, alpha=0.4,
+                        linewidth=0.8, label=f'{base} {axis} estimate')
+        torques.plot(run.t, run.effort[:, 0], '-', label=f'{base} roll torque')
+        torques.plot(run.t, run.effort[:, 1], '--', label=f'{base} pitch torque')
+    angles.set_ylabel('angle to the DEA, deg')
+    torques.set_ylabel('torque, N m')
+    torques.set_xlabel('t, s')
+    for ax in (angles, torques):
+        ax.grid(True)
+        ax.legend(fontsize=7, ncol=2)
+    figure.suptitle('two-axis balance from roll 6 deg, pitch 8 deg (ROS, MuJoCo plant)')
+    path = output / 'two_axis.png'
+    figure.savefig(path, dpi=100)
+    pyplot.close(figure)
+    return path
+
+
+def main_two_axis(options):
+    """Run the two-axis demo on each base; write bags, a figure and the table."""
+    output = options.output or Path('out') / TWO_AXIS
+    output.mkdir(parents=True, exist_ok=True)
+    base_system = load_system(config_dir() / TWO_AXIS_SYSTEM)
+    rows, series, started = [], {}, time.monotonic()
+    for base, changes in TWO_AXIS_BASES.items():
+        label = f'two-axis, {base} base'
+        system = base_system.with_parameters({'vdi_sim': dict(changes, paused=True)})
+        twin = two_axis_twin(system, options.duration)
+        bag = output / base
+        shutil.rmtree(bag, ignore_errors=True)
+        with open(output / f'{base}.log', 'w') as log:
+            if not run_through_ros(system, bag, options.duration, label, log,
+                                   TWO_AXIS_RECORDED, TWO_AXIS_EXPECTED_SUBSCRIBERS):
+                return 1
+        run = series[base] = two_axis_series(bag)
+        matched = min(run.t.size, twin.t.size)
+        difference = math.degrees(math.sqrt(np.mean(
+            (run.tilt[:matched] - twin.tilt[:matched]) ** 2)))
+        rows.append(f'| {base} | {cone_summary(run)} | {cone_summary(twin)} | '
+                    f'{difference:.2e} |')
+    figure = write_two_axis_figure(series, output)
+    table = '\n'.join([
+        f'two-axis balance from roll 6 deg, pitch 8 deg, {options.duration:g} s simulated per '
+        'run (settle: the tilt of z_b from the DEA into the 0.5 deg cone and staying; max and '
+        f'RMS tilt from {TWO_AXIS_SETTLE:g} s on; peak |torque| per axis)',
+        '',
+        '| base | ROS settle s | max tilt deg | RMS tilt deg | peak roll N m | peak pitch N m | '
+        'fell | harness settle s | max deg | RMS deg | peak roll | peak pitch | fell | '
+        'ROS - harness tilt RMS deg |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|',
+        *rows, '', 'Acceptance (issue 15): into the 0.5 deg cone within 2.5 s and staying.'])
+    (output / 'results.md').write_text(table + '\n')
+    print('\n' + table)
+    print(f'\nbags and logs: {output}/   table: {output / "results.md"}   figure: {figure}')
+    print(f'wall time: {time.monotonic() - started:.1f} s')
+    return 0
+
+
 def parse_arguments(argv):
     parser = argparse.ArgumentParser(
         prog='demo', description="Run the paper's closed-loop experiments through ROS "
         '(lockstep, faster than real time), record a bag per run, write figures and a table '
         'next to the pure harness and the paper.')
-    parser.add_argument('mode', nargs='?', default='torque', choices=tuple(DEMOS))
+    parser.add_argument('mode', nargs='?', default='torque', choices=(*DEMOS, TWO_AXIS))
     parser.add_argument('--angles', type=float, nargs='+', metavar='DEG',
-                        help="initial angles in degrees (default: the paper's)")
+                        help="initial angles in degrees (default: the paper's; two-axis: "
+                        'roll 6, pitch 8 from its system file)')
     parser.add_argument('--duration', type=float, default=10.0, metavar='S',
                         help='simulated seconds per run (default: 10)')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
@@ -209,6 +361,8 @@ def parse_arguments(argv):
 
 def main(argv=None):
     options = parse_arguments(sys.argv[1:] if argv is None else argv)
+    if options.mode == TWO_AXIS:
+        return main_two_axis(options)
     system_file, changes, default_angles, paper, angle_name = DEMOS[options.mode]
     angles = options.angles or default_angles
     output = options.output or Path('out') / options.mode
