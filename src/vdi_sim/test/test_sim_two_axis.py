@@ -216,6 +216,19 @@ def test_bad_model_file_is_a_parameter_error(context, namespace, tmp_path):
             make_sim(context, namespace, backend='mujoco', model_file=model_file)
 
 
+def test_a_model_file_whose_sites_differ_from_the_geometry_is_warned_about(
+        context, namespace, tmp_path, capfd):
+    wider = tmp_path / 'wider.xml'
+    wider.write_text(pathlib.Path(default_model_file()).read_text().replace(
+        '<site name="vdi_left" pos="0 0.25 2"/>', '<site name="vdi_left" pos="0 0.3 2"/>'))
+    sim = make_sim(context, namespace, backend='mujoco', model_file=str(wider))
+    assert sim._plant.geometry[1] == 0.3
+    log = capfd.readouterr().err
+    assert 'its sites give left_offset = 0.3 m, the parameter is 0.25 m' in log
+    assert 'sensor_distance' not in log and 'sensor_baseline' not in log
+    sim.destroy_node()
+
+
 def test_a_model_file_keeps_its_own_values():
     values = SIM_SCHEMA.resolve({'backend': 'mujoco', 'model_file': default_model_file(),
                                  'mass': 50.0, 'left_offset': 0.4, 'fall_angle': 1.0})
