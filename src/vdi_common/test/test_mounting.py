@@ -82,7 +82,8 @@ def test_vectors_and_covariances_rotate_as_frames_do():
 def test_identity_is_flagged_and_rows_have_range_and_length():
     assert Mounting(IDENTITY_RPY).identity and not Mounting([0.0, 1e-9, 0.0]).identity
     rows = mounting_parameters(read_only=True)
-    assert [row.name for row in rows] == ['front_rotation', 'rear_rotation', 'gyro_rotation']
+    assert [row.name for row in rows] == [
+        'front_rotation', 'rear_rotation', 'gyro_rotation', 'left_rotation']
     for row in rows:
         assert row.read_only and row.default == [0.0, 0.0, 0.0]
         assert row.validate([math.pi, -QUARTER, -math.pi]) is None

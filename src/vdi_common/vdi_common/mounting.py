@@ -19,13 +19,18 @@ IDENTITY_RPY = [0.0, 0.0, 0.0]
 MOUNTED_SENSORS = ('front', 'rear', 'gyro')
 
 
+# The third accelerometer of two-axis sensing (vdi-model.md section 9).
+LEFT_SENSOR = 'left'
+
+
 def mounting_parameters(read_only):
-    """Return the Parameter rows front_rotation, rear_rotation, gyro_rotation."""
+    """Return the Parameter rows front_rotation, rear_rotation, gyro_rotation, left_rotation."""
     return tuple(Parameter(
         f'{sensor}_rotation', list(IDENTITY_RPY),
         f'rad [roll, pitch, yaw]: orientation of vdi_{sensor} in vdi_body (R = Rz Ry Rx, '
-        'v_body = R v_sensor)', low=-math.pi, high=math.pi, length=3, read_only=read_only)
-        for sensor in MOUNTED_SENSORS)
+        'v_body = R v_sensor)' + (' (two axes)' if sensor == LEFT_SENSOR else ''),
+        low=-math.pi, high=math.pi, length=3, read_only=read_only)
+        for sensor in (*MOUNTED_SENSORS, LEFT_SENSOR))
 
 
 def rotation_matrix(rpy):

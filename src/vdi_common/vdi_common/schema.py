@@ -135,4 +135,6 @@ SHARED_PARAMETERS = (
     Parameter('sensor_baseline', 0.25, 'd, m: front to rear accelerometer across the body',
               low=1e-3, high=100.0),
     Parameter('gravity', 9.81, 'g, m/s^2', low=0.1, high=100.0),
+    Parameter('left_offset', 0.25, 'w, m: P to the LEFT accelerometer along y_b (two axes)',
+              low=1e-3, high=100.0),
 )

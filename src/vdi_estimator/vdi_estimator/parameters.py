@@ -6,7 +6,6 @@ harness twin of a ROS run and the offline tools resolve parameter files against 
 builders turn resolved values into the estimator and the synchronizer, the same for all.
 """
 
-from dataclasses import replace
 
 from vdi_common.actuation import ACTUATIONS
 from vdi_common.mounting import mounting_parameters
@@ -15,7 +14,7 @@ from vdi_estimator import ESTIMATOR_MODES, make_estimator
 from vdi_estimator.closed_form import CENTRIPETAL_SOURCES
 from vdi_estimator.left_sync import LeftMatcher
 from vdi_estimator.sync import StampSynchronizer
-from vdi_estimator.two_axis import DEFAULT_LEFT_OFFSET, TwoAxisClosedForm
+from vdi_estimator.two_axis import TwoAxisClosedForm
 
 # The parameters each built object depends on: a change of one of them rebuilds it.
 ESTIMATOR_KEYS = ('sensor_distance', 'sensor_baseline', 'gravity', 'mode', 'centripetal_source',
@@ -78,10 +77,6 @@ _MOUNTING_ROWS = mounting_parameters(read_only=False)
 ESTIMATOR_SCHEMA = Schema([
     *SHARED_PARAMETERS,
     *_MOUNTING_ROWS,
-    replace(_MOUNTING_ROWS[0], name='left_rotation',
-            description=_MOUNTING_ROWS[0].description.replace('vdi_front', 'vdi_left')),
-    Parameter('left_offset', DEFAULT_LEFT_OFFSET,
-              'w, m: P to the LEFT accelerometer along y_b (axes 2)', low=1e-3, high=100.0),
     Parameter('axes', 1, '1: inclination only; 2: also two_axis_inclination (roll and pitch, '
               'vdi-model.md section 9) from imu/left besides front, rear and a 3-axis gyro',
               low=1, high=2, read_only=True),

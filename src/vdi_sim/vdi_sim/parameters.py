@@ -19,7 +19,6 @@ from vdi_sim.sensors import DEFAULT_ACCEL_NOISE_DENSITY, DEFAULT_GYRO_NOISE_DENS
 from vdi_sim.sensors import Geometry, SensorSimulator, TWO_AXIS_SENSORS, TwoAxisSensorNoise
 
 BACKENDS = ('builtin', 'mujoco')
-DEFAULT_LEFT_OFFSET = 0.25   # w, m (vdi-model.md section 9)
 
 # Set at run time through the parameter callback; the rest is read-only.
 DYNAMIC_PARAMETERS = ('real_time_factor', 'lockstep', 'lockstep_timeout', 'effort_timeout',
@@ -60,10 +59,6 @@ def check_sim_parameters(values):
 _MOUNTING_ROWS = mounting_parameters(read_only=True)
 SIM_SCHEMA = Schema([replace(row, read_only=True) for row in SHARED_PARAMETERS] + [
     *_MOUNTING_ROWS,
-    replace(_MOUNTING_ROWS[0], name='left_rotation',
-            description=_MOUNTING_ROWS[0].description.replace('vdi_front', 'vdi_left')),
-    _row('left_offset', DEFAULT_LEFT_OFFSET, 'w, m: P to the LEFT accelerometer along y_b '
-         '(backend mujoco)', low=1e-3, high=100.0),
     _row('backend', 'builtin', 'plant: the planar builtin one, or the 3-D MuJoCo model '
          '(roll and pitch, base moving in x, y, z)', choices=BACKENDS),
     _row('model_file', '', 'MJCF of the mujoco backend; empty: the packaged model, with the '
