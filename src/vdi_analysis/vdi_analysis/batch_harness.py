@@ -348,8 +348,12 @@ class _ClosedForms:
         self.gyro_variance = np.where(gyro_variance >= 0.0, gyro_variance, math.nan)
         self.with_beta = with_beta
 
-    def update(self, t, front, rear, gyro_rate, active):
-        """Return the estimate fields of every run (ClosedFormEstimator.update on arrays)."""
+    def update(self, t, front, rear, gyro_rate, active, effort):
+        """
+        Return the estimate fields of every run (ClosedFormEstimator.update on arrays).
+
+        effort: the effort held before the sample, which β is told in acceleration mode.
+        """
         front = front - self.front_bias
         rear = rear - self.rear_bias
         fxf, fyf, fzf = front.T
@@ -358,7 +362,7 @@ class _ClosedForms:
         omega = gyro_rate - self.gyro_bias
         var_omega = self.gyro_variance
         lever = self.lever
-        omega_dot, var_omega_dot, s, var_s = _sine_terms(
+        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
             lever, self.baseline, fxf, fzf, fxr, fzr, v, v, v, v)
         cosine = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, v, v, v, v)
         if self.gyro_centripetal.any():
@@ -379,8 +383,12 @@ class _ClosedForms:
             for i in np.flatnonzero(active):
                 measured = ((s[i], c[i], var_s[i], var_c[i], cov[i]) if not free_fall[i]
                             else (math.nan,) * 5)
-                beta[i] = self.scalars[i]._gravity_angle.update(
-                    t, *(float(x) for x in measured), float(omega[i]), float(var_omega[i]))[0]
+                scalar = self.scalars[i]
+                beta[i] = scalar._gravity_angle.update(
+                    t, *(float(x) for x in measured), float(omega[i]), float(var_omega[i]),
+                    float(effort[i]) if scalar._force_actuated else None, float(omega_dot[i]),
+                    float(var_omega_dot[i]), float(cov_s_omega_dot[i]),
+                    float(cov_c_omega_dot[i]))[0]
         return {'status': status, 'theta': theta, 'theta_dot': omega, 'theta_ddot': omega_dot,
                 'g_tilde': g_tilde, 'phi': beta - theta, 'beta': beta}
 
@@ -509,7 +517,7 @@ def _run_chunk(scenarios, traces):
             t = k * dt
             truth = plants.truth(effort)
             front, rear, gyro_rate = sensors.sample(k, truth)
-            estimate = estimators.update(t, front, rear, gyro_rate, active)
+            estimate = estimators.update(t, front, rear, gyro_rate, active, effort)
             control, theta_hat = controllers.update(t, estimate)
             if traces:
                 rows = np.flatnonzero(active)
