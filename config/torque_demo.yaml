@@ -17,6 +17,7 @@ nodes:
       - vdi.yaml
       - paper_torque.yaml
       - use_sim_time: true
+        effort_wait: 1.0           # lockstep: wait for the answer as long as the sim does
     required: true
   - name: vdi_controller
     package: vdi_controller

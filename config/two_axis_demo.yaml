@@ -18,6 +18,7 @@ nodes:
       - vdi.yaml
       - paper_torque.yaml
       - use_sim_time: true
+        effort_wait: 1.0           # lockstep: wait for the answer as long as the sim does
         axes: 2                    # also two_axis_inclination, from imu/left
         actuation: none            # the torques go on two_axis_effort, not on effort
     required: true

@@ -60,7 +60,7 @@
     axes: 1                    # 1 | 2: also two_axis_inclination from imu/left (read-only)
     mode: fused                # fused | closed_form (the paper's, sample by sample)
     actuation: torque          # none | torque | acceleration: what the commands on effort are
-    effort_wait: 0.05          # s a set waits for the effort answering the previous one
+    effort_wait: 0.0           # s a set waits for the effort answering the previous one (lockstep)
     centripetal_source: accelerometers   # accelerometers | gyro
     sync_tolerance: 0.0004     # s, front/rear/gyro stamps that belong to one sample
     gyro_timeout: 0.1          # s

@@ -69,7 +69,9 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     span = (complete[-1] - complete[0]) * 1e-9
 
     replayed = probe.record('/vdi/inclination', Inclination)
-    estimator = processes(node_command('estimator', directory=processes.directory), 'estimator')
+    # As in the lockstep run, each set waits for the effort answering the previous one.
+    estimator = processes(node_command('estimator', {'effort_wait': 1.0},
+                                       directory=processes.directory), 'estimator')
     # Matched on the probe's side; the estimator's side completes with it, well before the
     # player's own wait for its subscribers is over.
     assert probe.wait_until(lambda: replayed.subscription.get_publisher_count() == 1,

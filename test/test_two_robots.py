@@ -36,7 +36,7 @@ def test_two_namespaced_robots_balance_independently(processes, probe):
         assert max(abs(t) for t in steady) < math.radians(1.0), namespace
         effort = f'{namespace}/effort'
         assert probe.node.count_publishers(effort) == 1, effort
-        assert probe.node.count_subscribers(effort) == 1, effort
+        assert probe.node.count_subscribers(effort) == 2, effort   # its sim and estimator
     # Nothing of the default namespace exists.
     topics = [name for name, _ in probe.node.get_topic_names_and_types()]
     assert not [name for name in topics if name.startswith('/vdi/')], topics

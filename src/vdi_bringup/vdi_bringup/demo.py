@@ -179,7 +179,9 @@ def run_through_ros(system, bag, duration, label, log, recorded=RECORDED,
             with tqdm(total=duration, desc=label, unit='sim s', leave=False,
                       bar_format='{desc}: {n:.1f}/{total:g} {unit} [{elapsed}<{remaining}]',
                       disable=None) as progress:
-                while watch.now < duration:
+                # Until the sample after `duration`: the loop has answered the one at it, so its
+                # messages reached the recorder (its bag ends with a complete run).
+                while watch.now <= duration:
                     executor.spin_once(timeout_sec=0.1)
                     progress.update(min(watch.now, duration) - progress.n)
                     if supervisor.poll() is not None or time.monotonic() > deadline:

@@ -36,11 +36,12 @@ Effort: the commands on `effort` (vdi_msgs/EffortCommand, the controller's outpu
 depth `queue_depth`) of the configured `actuation` are kept (`applied_effort.EffortHistory`);
 each set is estimated with the newest one stamped before it, the effort the plant held over the
 interval (the fused estimator models its steps; in acceleration mode β is told the force).
-Commands of another mode or not finite are rejected, counted and warned about. While the effort
-has a publisher, a set waits up to `effort_wait` s for the command answering the previous set,
-so that in a lockstep loop the estimate never depends on which of the two arrives first; a wait
-that times out is warned about and the following sets do not wait until the controller answers
-the latest set again.
+Commands of another mode or not finite are rejected, counted and warned about. With
+`effort_wait` > 0 (lockstep loops, replays) and while the effort has a publisher, a set waits up
+to that long for the command answering the previous set, so that the estimate never depends on
+which of the two arrives first; a wait that times out is warned about and the following sets do
+not wait until the controller answers the latest set again. In real time (0, the default) the
+newest command received is taken: the plant does not wait either.
 
 Output: one vdi_msgs/Inclination per synchronized set, stamped with the front stamp, frame
 `body_frame_id`; status and message come from the estimator (estimate.py): INVALID for

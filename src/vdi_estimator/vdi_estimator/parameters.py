@@ -90,10 +90,12 @@ ESTIMATOR_SCHEMA = Schema([
               'what the commands on effort are: the fused estimator models their steps '
               '(none: it ignores them; commands of another mode are rejected)',
               choices=(NO_ACTUATION, *ACTUATIONS)),
-    Parameter('effort_wait', 0.05,
+    Parameter('effort_wait', 0.0,
               's of wall time a set waits for the command answering the previous set, so that '
-              'it is estimated with the effort the plant got (0: never waits); after a wait '
-              'that times out, sets do not wait until a command answers the latest set',
+              'it is estimated with the effort the plant got: for lockstep loops and replays, '
+              'where the plant waits too (0: never waits, for real time, where a wait only adds '
+              'latency); after a wait that times out, sets do not wait until a command answers '
+              'the latest set',
               low=0.0, high=10.0),
     Parameter('sync_tolerance', 0.0004, 's: front/rear/gyro stamps that belong to one sample',
               low=1e-9, high=1.0),
