@@ -82,7 +82,7 @@ RECORDED = {
 # Subscribers each topic has once every node and the recorder are in the graph.
 EXPECTED_SUBSCRIBERS = {
     '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/gyro': 2, '/vdi/truth': 1,
-    '/vdi/inclination': 2, '/vdi/effort': 2, '/vdi/controller/state': 1,
+    '/vdi/inclination': 2, '/vdi/effort': 3, '/vdi/controller/state': 1,
 }
 TWO_AXIS = 'two-axis'
 TWO_AXIS_SYSTEM = 'two_axis_demo.yaml'

@@ -12,8 +12,6 @@ import time
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
@@ -84,14 +82,6 @@ def swaying(k, phi=0.0):
     theta = 0.2 * math.exp(-s) * math.cos(3 * s)
     theta_dot = 0.2 * math.exp(-s) * (-math.cos(3 * s) - 3 * math.sin(3 * s))
     return inclination(T0 + s, theta, theta_dot, phi)
-
-
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context, domain_id=random.randint(150, 230))
-    yield context
-    context.try_shutdown()
 
 
 class Rig:

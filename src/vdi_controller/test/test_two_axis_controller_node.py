@@ -1,14 +1,11 @@
 """The vdi_controller node with axes 2: two_axis_inclination -> two_axis_effort, safe states."""
 
 import math
-import random
 import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
@@ -66,14 +63,6 @@ def estimate_of(msg):
     return TwoAxisEstimate(msg.status, msg.status_message, (msg.dea.x, msg.dea.y, msg.dea.z),
                            msg.roll, msg.pitch, msg.roll_rate, msg.pitch_rate, msg.g_tilde,
                            tuple(msg.covariance))
-
-
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context, domain_id=random.randint(150, 230))
-    yield context
-    context.try_shutdown()
 
 
 class Rig:
