@@ -100,8 +100,19 @@ _CONSIDER = {size: (_consider_masks(size, False), _consider_masks(size, True))
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
-# ω and b_g, the states of the gyro's row, as a slice
-_RATE_STATES = slice(OMEGA, GYRO_BIAS + 1, GYRO_BIAS - OMEGA)
+# Variance of an absent measurement row (h = 0, ν = 0): it then adds nothing to the update or the
+# likelihood.
+_ABSENT_VARIANCE = 1.0
+
+
+def _constant_rows(size):
+    """Return the rows h of ω_g = ω + b_g and of −ζ1z/d = ω̇, and an absent row (zeros)."""
+    gyro, omega_dot, absent = np.zeros((3, size)).tolist()
+    gyro[OMEGA] = gyro[GYRO_BIAS] = omega_dot[OMEGA_DOT] = 1.0
+    return tuple(gyro), tuple(omega_dot), tuple(absent)
+
+
+_CONSTANT_ROWS = {size: _constant_rows(size) for size in (7, 8, 9)}
 
 
 @dataclass(frozen=True)
@@ -306,12 +317,9 @@ class FusedEstimator:
         tun = self._tuning
         dt = t - self._t
         self._t = t
-        if self._x is None or not 0.0 < dt <= tun.max_gap:
-            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
-                        cf_g_tilde, cf_g_tilde_variance)
-        else:
-            self._filter(dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
-                         var_cosine)
+        if self._x is not None and 0.0 < dt <= tun.max_gap and self._filter(
+                dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                var_cosine):
             out = self._combine()
             # The closed form is unbiased: a filter further from it than divergence_sigmas of
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
@@ -321,8 +329,9 @@ class FusedEstimator:
                 self._bias, self._bias_variance = out[7:9]
                 self._gains, self._gain_variances = out[9:11]
                 return self._output(out, beta, beta_variance)
-            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
-                        cf_g_tilde, cf_g_tilde_variance)
+        # (re)start: no filter yet, a gap, or a filter that failed or diverged
+        self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance, cf_g_tilde,
+                    cf_g_tilde_variance)
         return self._output(self._combine(), beta, beta_variance)
 
     @staticmethod
@@ -416,7 +425,12 @@ class FusedEstimator:
 
     def _filter(self, dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
                 var_cosine):
-        """One IMM cycle: mix, predict, update both models, detect jumps, reweight."""
+        """
+        One IMM cycle: mix, predict, update both models, detect jumps, reweight.
+
+        Returns False (and leaves the models) if an innovation covariance is not positive
+        definite: the filter has failed and restarts.
+        """
         tun = self._tuning
         x, p = self._x, self._p
         mu_steady, mu_moving = self._mu
@@ -446,50 +460,66 @@ class FusedEstimator:
             for state, target in pairs[:self._size - RATE_GAIN]:
                 spread = tun.effort_gain_spread * effort_step * x[:, state]
                 p[:, target, target] += spread * spread
-        x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
-        ph, s, nu = self._sine_row(x_rates, p_rates, sine, var_sine)
-        outlier = min(nu[0] * nu[0] / s[0], nu[1] * nu[1] / s[1]) > (
-            tun.jump_nis_continue if self._in_jump else tun.jump_nis)
+        rows = (gyro is not None, True, True, True)
+        z = (gyro[0] if gyro is not None else 0.0, omega_dot, sine, cosine)
+        variances = (gyro[1] if gyro is not None else _ABSENT_VARIANCE, var_omega_dot, var_sine,
+                     var_cosine)
+        joint = self._solve(x, p, rows, z, variances)
+        if joint is None:
+            return False
+        ph, solved, misfit, sine_nis = joint
+        outlier = min(sine_nis) > (tun.jump_nis_continue if self._in_jump else tun.jump_nis)
         self._jumps = self._jumps + 1 if outlier else 0
         if self._jumps >= 2:
             self._jump_until = self._t + tun.jump_hold
         jump = self._in_jump = outlier or self._t <= self._jump_until
-        if jump:
-            nu2 = (omega_dot - x[:, OMEGA_DOT]) ** 2 / (p[:, OMEGA_DOT, OMEGA_DOT] + var_omega_dot)
-            self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
-            if self._released:
-                # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
-                # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
-                # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
-                p[:, OMEGA_DOT, OMEGA_DOT] += tun.jump_release * var_omega_dot
-                p[:, JERK, JERK] += tun.jump_release * var_omega_dot / (dt * dt)
-                x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
-            x, p = x_rates, p_rates
-            s_term = sine + self._distance * x[:, OMEGA_DOT]
-            c_term = cosine + self._distance * x[:, OMEGA] ** 2
-            x[:, THETA] = np.arctan2(s_term, c_term)
-            x[:, G_TILDE] = np.hypot(s_term, c_term)
-            p[:, (THETA, G_TILDE), :] = 0.0
-            p[:, :, (THETA, G_TILDE)] = 0.0
-            p[:, THETA, THETA] = tun.jump_theta_sd ** 2
-            p[:, G_TILDE, G_TILDE] = tun.jump_g_tilde_sd ** 2
-            ph, s, nu = self._sine_row(x, p, sine, var_sine)
-        else:
-            x, p = x_rates, p_rates
+        if not jump:
             self._released = False
-        misfit = _add(misfit, _correct(x, p, ph, s, nu, jump))
-        misfit = _add(misfit, _correct(x, p, *self._cosine_row(x, p, cosine, var_cosine), jump))
+            _correct(x, p, ph, solved, False)
+        elif not self._jump_update(x, p, dt, rows, z, variances):
+            return False
         self._x = x
         self._p = 0.5 * (p + p.transpose(0, 2, 1))
         if jump:
             self._mu = _AFTER_JUMP
-            return
-        # misfit = sum of nu^2 / s + log s = -2 log-likelihood of the sample
+            return True
+        # misfit = νᵀ S⁻¹ ν + log det S = -2 log-likelihood of the sample
         steady, moving = -0.5 * misfit[0], -0.5 * misfit[1]
         top = max(steady, moving)
         steady = max(prior[0] * math.exp(steady - top), tun.probability_floor)
         moving = max(prior[1] * math.exp(moving - top), tun.probability_floor)
         self._mu = (steady / (steady + moving), moving / (steady + moving))
+        return True
+
+    def _jump_update(self, x, p, dt, rows, z, variances):
+        """
+        Update both predicted models at a jump, in place, staged (jumps are rare).
+
+        The rates' rows first, then θ and g̃ afresh from the readings, then the ζ2 rows with
+        the rate states as consider states. False if an S is not positive definite.
+        """
+        tun = self._tuning
+        _, omega_dot, sine, cosine = z
+        var_omega_dot = variances[1]
+        nu2 = (omega_dot - x[:, OMEGA_DOT]) ** 2 / (p[:, OMEGA_DOT, OMEGA_DOT] + var_omega_dot)
+        self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
+        if self._released:
+            # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
+            # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
+            # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
+            p[:, OMEGA_DOT, OMEGA_DOT] += tun.jump_release * var_omega_dot
+            p[:, JERK, JERK] += tun.jump_release * var_omega_dot / (dt * dt)
+        if not self._update(x, p, rows[:2] + (False, False), z, variances, False):
+            return False
+        s_term = sine + self._distance * x[:, OMEGA_DOT]
+        c_term = cosine + self._distance * x[:, OMEGA] ** 2
+        x[:, THETA] = np.arctan2(s_term, c_term)
+        x[:, G_TILDE] = np.hypot(s_term, c_term)
+        p[:, (THETA, G_TILDE), :] = 0.0
+        p[:, :, (THETA, G_TILDE)] = 0.0
+        p[:, THETA, THETA] = tun.jump_theta_sd ** 2
+        p[:, G_TILDE, G_TILDE] = tun.jump_g_tilde_sd ** 2
+        return self._update(x, p, (False, False, True, True), z, variances, True)
 
     def _combine(self):
         """Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix)."""
@@ -509,69 +539,86 @@ class FusedEstimator:
                 var_omega, var_g, bias, var_bias, gains + self._gains[len(gains):],
                 variances + self._gain_variances[len(variances):])
 
-    def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
-        """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
-        x = x.copy()
-        p = p.copy()
-        misfit = (0.0, 0.0)
-        if gyro is not None:
-            rate, variance = gyro
-            ph = p[:, :, OMEGA] + p[:, :, GYRO_BIAS]
-            (a0, b0), (a1, b1) = ph[:, _RATE_STATES].tolist()
-            (w0, c0), (w1, c1) = x[:, _RATE_STATES].tolist()
-            misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
-                              (rate - w0 - c0, rate - w1 - c1), False)
-        ph = p[:, :, OMEGA_DOT].copy()
-        (s0, s1), (a0, a1) = ph[:, OMEGA_DOT].tolist(), x[:, OMEGA_DOT].tolist()
-        misfit = _add(misfit, _correct(x, p, ph, (s0 + var_omega_dot, s1 + var_omega_dot),
-                                       (omega_dot - a0, omega_dot - a1), False))
-        return x, p, misfit
+    def _solve(self, x, p, rows, z, variances):
+        """
+        Linearize the rows ω_g, −ζ1z/d, −ζ2x, ζ2z at x; return P Hᵀ, S⁻¹ | S⁻¹ν, misfit, NIS.
 
-    def _sine_row(self, x, p, sine, variance):
-        """Return P hᵀ, h P hᵀ + r and the innovation of −ζ2x = g̃ sin θ − l ω̇ (both models)."""
+        rows: which of the four are present (an absent row has h = 0, ν = 0 and unit variance,
+        so it adds nothing); z: the readings, variances: their noise. Returns P Hᵀ (2, n, 4),
+        [S⁻¹ | S⁻¹ν] (2, 4, 5), νᵀ S⁻¹ ν + log det S and the normalized −ζ2x innovation given
+        the rates' rows (pairs of floats), or None if an S is not positive definite.
+        """
         lever = self._distance
-        rows, nu = [], []
-        pad = (0.0,) * (self._size - 7)
-        for theta, _, omega_dot, _, _, _, g_tilde in x[:, :7].tolist():
-            sin_t = math.sin(theta)
-            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad)
-            nu.append(sine - g_tilde * sin_t + lever * omega_dot)
-        return _project(p, rows, variance) + (nu,)
+        rate, omega_dot, sine, cosine = z
+        constant = _CONSTANT_ROWS[self._size]
+        absent = constant[2]
+        pad = absent[7:]
+        h, nus = [], []
+        for theta, omega, alpha, _, bias, _, g_tilde in x[:, :7].tolist():
+            sin_t, cos_t = math.sin(theta), math.cos(theta)
+            model = (constant[0], constant[1],
+                     (g_tilde * cos_t, 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad,
+                     (-g_tilde * sin_t, -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0, cos_t) + pad)
+            nu = (rate - omega - bias, omega_dot - alpha, sine - g_tilde * sin_t + lever * alpha,
+                  cosine - g_tilde * cos_t + lever * omega * omega)
+            h.append([row if present else absent for row, present in zip(model, rows)])
+            nus.append([value if present else 0.0 for value, present in zip(nu, rows)])
+        h = np.array(h)
+        ph = p @ h.transpose(0, 2, 1)
+        r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
+                          for value, present in zip(variances, rows))
+        solved, misfit, sine_nis = [], [], []
+        for s, (n0, n1, n2, n3) in zip((h @ ph).tolist(), nus):
+            # S in 2x2 blocks: A of the rates' rows, B their coupling to the ζ2 rows, D
+            (s00, s01, s02, s03), (_, s11, s12, s13), (_, _, s22, s23), (_, _, _, s33) = s
+            s00, s11, s22, s33 = s00 + r0, s11 + r1, s22 + r2, s33 + r3
+            det_a = s00 * s11 - s01 * s01
+            if not (s00 > 0.0 and det_a > 0.0):
+                return None
+            # G = A⁻¹ B; C = D − Bᵀ G, the covariance of the ζ2 innovations given the rates'
+            g00, g01 = (s11 * s02 - s01 * s12) / det_a, (s11 * s03 - s01 * s13) / det_a
+            g10, g11 = (s00 * s12 - s01 * s02) / det_a, (s00 * s13 - s01 * s03) / det_a
+            c00 = s22 - s02 * g00 - s12 * g10
+            c01 = s23 - s02 * g01 - s12 * g11
+            c11 = s33 - s03 * g01 - s13 * g11
+            det_c = c00 * c11 - c01 * c01
+            if not (c00 > 0.0 and det_c > 0.0):
+                return None
+            i00, i01, i11 = c11 / det_c, -c01 / det_c, c00 / det_c
+            # the ζ2 innovations given the rates', and S⁻¹ν
+            m2, m3 = n2 - g00 * n0 - g10 * n1, n3 - g01 * n0 - g11 * n1
+            y2, y3 = i00 * m2 + i01 * m3, i01 * m2 + i11 * m3
+            y0 = (s11 * n0 - s01 * n1) / det_a - g00 * y2 - g01 * y3
+            y1 = (s00 * n1 - s01 * n0) / det_a - g10 * y2 - g11 * y3
+            # S⁻¹ = [[A⁻¹ + E Gᵀ, −E], [−Eᵀ, C⁻¹]] with E = G C⁻¹
+            e00, e01 = g00 * i00 + g01 * i01, g00 * i01 + g01 * i11
+            e10, e11 = g10 * i00 + g11 * i01, g10 * i01 + g11 * i11
+            a00 = s11 / det_a + e00 * g00 + e01 * g01
+            a01 = -s01 / det_a + e00 * g10 + e01 * g11
+            a11 = s00 / det_a + e10 * g10 + e11 * g11
+            solved.append(((a00, a01, -e00, -e01, y0), (a01, a11, -e10, -e11, y1),
+                           (-e00, -e10, i00, i01, y2), (-e01, -e11, i01, i11, y3)))
+            misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
+                          + math.log(det_c))
+            sine_nis.append(m2 * m2 / c00)
+        return ph, np.array(solved), misfit, sine_nis
 
-    def _cosine_row(self, x, p, cosine, variance):
-        """Return P hᵀ, h P hᵀ + r and the innovation of ζ2z = g̃ cos θ − l ω² (both models)."""
-        lever = self._distance
-        rows, nu = [], []
-        pad = (0.0,) * (self._size - 7)
-        for theta, omega, _, _, _, _, g_tilde in x[:, :7].tolist():
-            cos_t = math.cos(theta)
-            rows.append((-g_tilde * math.sin(theta), -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0,
-                         cos_t) + pad)
-            nu.append(cosine - g_tilde * cos_t + lever * omega * omega)
-        return _project(p, rows, variance) + (nu,)
+    def _update(self, x, p, rows, z, variances, jump):
+        """Apply these rows (see _solve) to both models in place; False if S is not definite."""
+        joint = self._solve(x, p, rows, z, variances)
+        if joint is not None:
+            _correct(x, p, joint[0], joint[1], jump)
+        return joint is not None
 
 
-def _project(p, rows, variance):
-    """Return P hᵀ and h P hᵀ + variance (a list) for the measurement rows h of both models."""
-    h = np.array(rows)
-    ph = (p @ h[:, :, None])[:, :, 0]
-    return ph, ((ph * h).sum(1) + variance).tolist()
-
-
-def _add(a, b):
-    return a[0] + b[0], a[1] + b[1]
-
-
-def _correct(x, p, ph, s, nu, jump):
+def _correct(x, p, ph, solved, jump):
     """
-    Apply one scalar measurement to both models in place; return their nu^2 / s + log s.
+    Apply a joint update to both models in place: K = P Hᵀ S⁻¹, x += K ν, P -= K H P.
 
-    ph = P hᵀ (2, n), s = h P hᵀ + r and nu the innovations (pairs of floats); the consider
-    states (see _consider_masks) are those of a jump or not.
+    ph = P Hᵀ (2, n, m), solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1); the consider states (see
+    _consider_masks) are those of a jump or not.
     """
-    (s0, s1), (n0, n1) = s, nu
-    k = ph / np.array(((s0,), (s1,)))
-    keep, mask = _CONSIDER[k.shape[1]][jump]
-    x += k * np.array(((n0,), (n1,))) * keep
-    p -= k[:, :, None] * ph[:, None, :] * mask
-    return n0 * n0 / s0 + math.log(s0), n1 * n1 / s1 + math.log(s1)
+    gain = ph @ solved
+    keep, mask = _CONSIDER[ph.shape[1]][jump]
+    x += gain[:, :, -1] * keep
+    p -= gain[:, :, :-1] @ ph.transpose(0, 2, 1) * mask
