@@ -324,8 +324,7 @@ class FusedEstimator:
             # The closed form is unbiased: a filter further from it than divergence_sigmas of
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
             off = out[0] - cf_theta
-            if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
-                    and math.isfinite(self._p.sum()) and min(self._x[:, G_TILDE].tolist()) > 0.0):
+            if off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance and out[11]:
                 self._bias, self._bias_variance = out[7:9]
                 self._gains, self._gain_variances = out[9:11]
                 return self._output(out, beta, beta_variance)
@@ -376,12 +375,12 @@ class FusedEstimator:
         self._jump_until = -math.inf
 
     def _transition(self, dt, effort_step):
-        """Return the stacked F, Q of [steady, moving] for this time step."""
+        """Return the stacked F, Fᵀ, Q of [steady, moving] for this time step."""
         n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
         if not abs(dt - self._transition_dt) <= 1e-9 * dt:
             self._build_transition(dt)
-        f = self._f
+        f, f_t = self._f, self._f_t
         if effort_step != 0.0:
             # The effort steps at the start of the interval: ω̇ by RATE_GAIN times the step,
             # integrated into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it
@@ -392,10 +391,11 @@ class FusedEstimator:
             f[:, OMEGA_DOT, RATE_GAIN] = effort_step
             if n > DEA_GAIN:
                 f[:, THETA, DEA_GAIN] = effort_step
-        return f, self._noise
+            f_t = f.transpose(0, 2, 1)
+        return f, f_t, self._noise
 
     def _build_transition(self, dt):
-        """Build self._f (without effort) and self._noise for this time step."""
+        """Build self._f, its transpose self._f_t (without effort), self._noise for this dt."""
         tun = self._tuning
         n = self._size
         self._transition_dt = dt
@@ -409,6 +409,7 @@ class FusedEstimator:
         f[0, DEA_RATE, DEA_RATE] = 0.0
         f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
+        self._f_t = f.transpose(0, 2, 1).copy()
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
             q = np.zeros((2, n, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
@@ -446,12 +447,12 @@ class FusedEstimator:
         dx = x[0] - x[1]
         n = self._size
         # mean of the covariances plus the spread of the means
-        spread = np.array(((w00 * w01,), (w10 * w11,)))
-        p = (w @ p.reshape(2, n * n) + spread * (dx[:, None] * dx).ravel()).reshape(2, n, n)
+        spread = np.multiply.outer(np.array((w00 * w01, w10 * w11)), np.multiply.outer(dx, dx))
+        p = (w @ p.reshape(2, n * n)).reshape(2, n, n) + spread
         x = w @ x
-        f, q = self._transition(dt, effort_step)
+        f, f_t, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
-        p = f @ p @ f.transpose(0, 2, 1) + q
+        p = f @ p @ f_t + q
         if effort_step != 0.0 and tun.effort_gain_spread > 0.0:
             # The gains are not constants of the plant (in acceleration mode they change with β
             # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
@@ -467,7 +468,7 @@ class FusedEstimator:
         joint = self._solve(x, p, rows, z, variances)
         if joint is None:
             return False
-        ph, solved, misfit, sine_nis = joint
+        hp, ph, solved, misfit, sine_nis = joint
         outlier = min(sine_nis) > (tun.jump_nis_continue if self._in_jump else tun.jump_nis)
         self._jumps = self._jumps + 1 if outlier else 0
         if self._jumps >= 2:
@@ -475,7 +476,7 @@ class FusedEstimator:
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if not jump:
             self._released = False
-            _correct(x, p, ph, solved, False)
+            _correct(x, p, hp, ph, solved, False)
         elif not self._jump_update(x, p, dt, rows, z, variances):
             return False
         self._x = x
@@ -522,10 +523,14 @@ class FusedEstimator:
         return self._update(x, p, (False, False, True, True), z, variances, True)
 
     def _combine(self):
-        """Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix)."""
+        """
+        Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix).
+
+        The last element tells whether both models are sound: finite variances and g̃ > 0.
+        """
         mu0, mu1 = self._mu
         x0, x1 = self._x.tolist()
-        p0, p1 = np.diagonal(self._p, axis1=1, axis2=2).tolist()
+        p0, p1 = self._p.diagonal(0, 1, 2).tolist()
         out = []
         for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS):
             # the mixture's variance: mean of the variances plus spread of the means
@@ -537,16 +542,18 @@ class FusedEstimator:
         variances = tuple(mu0 * p0[i] + mu1 * p1[i] for i in range(RATE_GAIN, self._size))
         return (theta, omega, mu0 * x0[OMEGA_DOT] + mu1 * x1[OMEGA_DOT], g_tilde, var_theta,
                 var_omega, var_g, bias, var_bias, gains + self._gains[len(gains):],
-                variances + self._gain_variances[len(variances):])
+                variances + self._gain_variances[len(variances):],
+                math.isfinite(sum(p0) + sum(p1)) and min(x0[G_TILDE], x1[G_TILDE]) > 0.0)
 
     def _solve(self, x, p, rows, z, variances):
         """
-        Linearize the rows ω_g, −ζ1z/d, −ζ2x, ζ2z at x; return P Hᵀ, S⁻¹ | S⁻¹ν, misfit, NIS.
+        Linearize the rows ω_g, −ζ1z/d, −ζ2x, ζ2z at x; return H P, P Hᵀ, S⁻¹ | S⁻¹ν, misfit, NIS.
 
         rows: which of the four are present (an absent row has h = 0, ν = 0 and unit variance,
-        so it adds nothing); z: the readings, variances: their noise. Returns P Hᵀ (2, n, 4),
-        [S⁻¹ | S⁻¹ν] (2, 4, 5), νᵀ S⁻¹ ν + log det S and the normalized −ζ2x innovation given
-        the rates' rows (pairs of floats), or None if an S is not positive definite.
+        so it adds nothing); z: the readings, variances: their noise. Returns H P (2, 4, n), its
+        transpose P Hᵀ (P is symmetric), [S⁻¹ | S⁻¹ν] (2, 4, 5), νᵀ S⁻¹ ν + log det S and the
+        normalized −ζ2x innovation given the rates' rows (pairs of floats), or None if an S is
+        not positive definite.
         """
         lever = self._distance
         rate, omega_dot, sine, cosine = z
@@ -554,7 +561,8 @@ class FusedEstimator:
         absent = constant[2]
         pad = absent[7:]
         h, nus = [], []
-        for theta, omega, alpha, _, bias, _, g_tilde in x[:, :7].tolist():
+        for state in x.tolist():
+            theta, omega, alpha, _, bias, _, g_tilde = state[:7]
             sin_t, cos_t = math.sin(theta), math.cos(theta)
             model = (constant[0], constant[1],
                      (g_tilde * cos_t, 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad,
@@ -564,7 +572,8 @@ class FusedEstimator:
             h.append([row if present else absent for row, present in zip(model, rows)])
             nus.append([value if present else 0.0 for value, present in zip(nu, rows)])
         h = np.array(h)
-        ph = p @ h.transpose(0, 2, 1)
+        hp = h @ p
+        ph = hp.transpose(0, 2, 1)
         r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
                           for value, present in zip(variances, rows))
         solved, misfit, sine_nis = [], [], []
@@ -601,24 +610,24 @@ class FusedEstimator:
             misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
                           + math.log(det_c))
             sine_nis.append(m2 * m2 / c00)
-        return ph, np.array(solved), misfit, sine_nis
+        return hp, ph, np.array(solved), misfit, sine_nis
 
     def _update(self, x, p, rows, z, variances, jump):
         """Apply these rows (see _solve) to both models in place; False if S is not definite."""
         joint = self._solve(x, p, rows, z, variances)
         if joint is not None:
-            _correct(x, p, joint[0], joint[1], jump)
+            _correct(x, p, *joint[:3], jump)
         return joint is not None
 
 
-def _correct(x, p, ph, solved, jump):
+def _correct(x, p, hp, ph, solved, jump):
     """
     Apply a joint update to both models in place: K = P Hᵀ S⁻¹, x += K ν, P -= K H P.
 
-    ph = P Hᵀ (2, n, m), solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1); the consider states (see
-    _consider_masks) are those of a jump or not.
+    hp = H P (2, m, n), ph = P Hᵀ, solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1); the consider states
+    (see _consider_masks) are those of a jump or not.
     """
     gain = ph @ solved
     keep, mask = _CONSIDER[ph.shape[1]][jump]
     x += gain[:, :, -1] * keep
-    p -= gain[:, :, :-1] @ ph.transpose(0, 2, 1) * mask
+    p -= gain[:, :, :-1] @ hp * mask
