@@ -105,14 +105,23 @@ _AFTER_JUMP = (0.99, 0.01)
 _ABSENT_VARIANCE = 1.0
 
 
-def _constant_rows(size):
-    """Return the rows h of ω_g = ω + b_g and of −ζ1z/d = ω̇, and an absent row (zeros)."""
-    gyro, omega_dot, absent = np.zeros((3, size)).tolist()
-    gyro[OMEGA] = gyro[GYRO_BIAS] = omega_dot[OMEGA_DOT] = 1.0
-    return tuple(gyro), tuple(omega_dot), tuple(absent)
+def _row_template(size, gyro_row, omega_dot_row):
+    """Return H (2, 4, n) of ω_g, −ζ1z/d, −ζ2x, ζ2z with only its constant entries (ζ2 rows 0)."""
+    h = np.zeros((2, 4, size))
+    if gyro_row:
+        h[:, 0, OMEGA] = h[:, 0, GYRO_BIAS] = 1.0
+    if omega_dot_row:
+        h[:, 1, OMEGA_DOT] = 1.0
+    return h
 
 
-_CONSTANT_ROWS = {size: _constant_rows(size) for size in (7, 8, 9)}
+# _ROW_TEMPLATES[size][(gyro row present, −ζ1z/d row present)]
+_ROW_TEMPLATES = {size: {(a, b): _row_template(size, a, b) for a in (False, True)
+                         for b in (False, True)} for size in (7, 8, 9)}
+# Entries (model, row, state) of the −ζ2x and ζ2z rows that depend on the state, as _solve
+# lists their values.
+_ZETA2_ENTRIES = (np.repeat([0, 1], 6), np.tile([2, 2, 2, 3, 3, 3], 2),
+                  np.tile([THETA, OMEGA_DOT, G_TILDE, THETA, OMEGA, G_TILDE], 2))
 
 
 @dataclass(frozen=True)
@@ -557,21 +566,19 @@ class FusedEstimator:
         """
         lever = self._distance
         rate, omega_dot, sine, cosine = z
-        constant = _CONSTANT_ROWS[self._size]
-        absent = constant[2]
-        pad = absent[7:]
-        h, nus = [], []
+        on_sine, on_cosine = (1.0 if present else 0.0 for present in rows[2:])
+        entries, nus = [], []
         for state in x.tolist():
             theta, omega, alpha, _, bias, _, g_tilde = state[:7]
             sin_t, cos_t = math.sin(theta), math.cos(theta)
-            model = (constant[0], constant[1],
-                     (g_tilde * cos_t, 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad,
-                     (-g_tilde * sin_t, -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0, cos_t) + pad)
+            entries += (on_sine * g_tilde * cos_t, -on_sine * lever, on_sine * sin_t,
+                        -on_cosine * g_tilde * sin_t, -2.0 * on_cosine * lever * omega,
+                        on_cosine * cos_t)
             nu = (rate - omega - bias, omega_dot - alpha, sine - g_tilde * sin_t + lever * alpha,
                   cosine - g_tilde * cos_t + lever * omega * omega)
-            h.append([row if present else absent for row, present in zip(model, rows)])
             nus.append([value if present else 0.0 for value, present in zip(nu, rows)])
-        h = np.array(h)
+        h = _ROW_TEMPLATES[self._size][rows[:2]].copy()
+        h[_ZETA2_ENTRIES] = entries
         hp = h @ p
         ph = hp.transpose(0, 2, 1)
         r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
@@ -605,12 +612,12 @@ class FusedEstimator:
             a00 = s11 / det_a + e00 * g00 + e01 * g01
             a01 = -s01 / det_a + e00 * g10 + e01 * g11
             a11 = s00 / det_a + e10 * g10 + e11 * g11
-            solved.append(((a00, a01, -e00, -e01, y0), (a01, a11, -e10, -e11, y1),
-                           (-e00, -e10, i00, i01, y2), (-e01, -e11, i01, i11, y3)))
+            solved += (a00, a01, -e00, -e01, y0, a01, a11, -e10, -e11, y1,
+                       -e00, -e10, i00, i01, y2, -e01, -e11, i01, i11, y3)
             misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
                           + math.log(det_c))
             sine_nis.append(m2 * m2 / c00)
-        return hp, ph, np.array(solved), misfit, sine_nis
+        return hp, ph, np.array(solved).reshape(2, 4, 5), misfit, sine_nis
 
     def _update(self, x, p, rows, z, variances, jump):
         """Apply these rows (see _solve) to both models in place; False if S is not definite."""
