@@ -477,7 +477,7 @@ class FusedEstimator:
         joint = self._solve(x, p, rows, z, variances)
         if joint is None:
             return False
-        hp, ph, solved, misfit, sine_nis = joint
+        hp, ph, solved, misfit, sine_nis, curvature = joint
         outlier = min(sine_nis) > (tun.jump_nis_continue if self._in_jump else tun.jump_nis)
         self._jumps = self._jumps + 1 if outlier else 0
         if self._jumps >= 2:
@@ -485,7 +485,12 @@ class FusedEstimator:
         jump = self._in_jump = outlier or self._t <= self._jump_until
         if not jump:
             self._released = False
-            _correct(x, p, hp, ph, solved, False)
+            if curvature * curvature <= var_cosine:
+                _correct(x, p, hp, ph, solved, False)
+            elif not (self._update(x, p, rows[:2] + (False, False), z, variances, False)
+                      and self._update(x, p, (False, False, True, True), z, variances, False)):
+                # l ω² far from linear over the ω innovation: the ζ2 rows follow the rates'
+                return False
         elif not self._jump_update(x, p, dt, rows, z, variances):
             return False
         self._x = x
@@ -561,8 +566,8 @@ class FusedEstimator:
         rows: which of the four are present (an absent row has h = 0, ν = 0 and unit variance,
         so it adds nothing); z: the readings, variances: their noise. Returns H P (2, 4, n), its
         transpose P Hᵀ (P is symmetric), [S⁻¹ | S⁻¹ν] (2, 4, 5), νᵀ S⁻¹ ν + log det S and the
-        normalized −ζ2x innovation given the rates' rows (pairs of floats), or None if an S is
-        not positive definite.
+        normalized −ζ2x innovation given the rates' rows (pairs of floats), and l ν_ω² (see
+        _filter); or None if an S is not positive definite.
         """
         lever = self._distance
         rate, omega_dot, sine, cosine = z
@@ -584,6 +589,8 @@ class FusedEstimator:
         r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
                           for value, present in zip(variances, rows))
         solved, misfit, sine_nis = [], [], []
+        # l ν_ω²: the second-order term of ζ2z over the ω innovation, largest of both models
+        curvature = lever * max(nu[0] * nu[0] for nu in nus)
         for s, (n0, n1, n2, n3) in zip((h @ ph).tolist(), nus):
             # S in 2x2 blocks: A of the rates' rows, B their coupling to the ζ2 rows, D
             (s00, s01, s02, s03), (_, s11, s12, s13), (_, _, s22, s23), (_, _, _, s33) = s
@@ -617,7 +624,7 @@ class FusedEstimator:
             misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
                           + math.log(det_c))
             sine_nis.append(m2 * m2 / c00)
-        return hp, ph, np.array(solved).reshape(2, 4, 5), misfit, sine_nis
+        return hp, ph, np.array(solved).reshape(2, 4, 5), misfit, sine_nis, curvature
 
     def _update(self, x, p, rows, z, variances, jump):
         """Apply these rows (see _solve) to both models in place; False if S is not definite."""
