@@ -17,12 +17,19 @@ Regimes. Two extended Kalman filters on this state run as an interacting multipl
 
 The model probabilities come from the likelihood of every innovation, with Markov switching
 rates `to_moving_rate` and `to_steady_rate`; the output is the probability-weighted mix and its
-covariance. A normalized test on the ζ2 innovation tells a single slow drift (the IMM's job)
-from a step of the base acceleration:
+covariance.
 
-- DEA jump: when the −ζ2x innovation exceeds `jump_nis` (in both models), θ and g̃ are measured
-  afresh (means from the readings, covariance inflated and decorrelated) and the rate states are
-  kept out of that update. While jumps follow each other (a DEA that moves within a few samples)
+Update. Each model takes the four measurements in one joint update, linearized at its prediction
+(S = H P Hᵀ + R inverted in 2x2 blocks: the rates' rows, then the ζ2 rows given them); its
+likelihood is that of the joint innovation. Where l ω² is far from linear over the ω innovation
+(l ν_ω² above the ζ2z noise sd) the ζ2 rows follow the rates' update instead, relinearized.
+
+A normalized test on the ζ2 innovation tells a single slow drift (the IMM's job) from a step of
+the base acceleration:
+
+- DEA jump: when the −ζ2x innovation given the rates' rows exceeds `jump_nis` (in both models),
+  θ and g̃ are measured afresh (means from the readings, covariance inflated and decorrelated)
+  and the rate states are kept out of that update (a staged update: rates, then θ, g̃). While jumps follow each other (a DEA that moves within a few samples)
   the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
   −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
 
