@@ -29,9 +29,10 @@ the base acceleration:
 
 - DEA jump: when the −ζ2x innovation given the rates' rows exceeds `jump_nis` (in both models),
   θ and g̃ are measured afresh (means from the readings, covariance inflated and decorrelated)
-  and the rate states are kept out of that update (a staged update: rates, then θ, g̃). While jumps follow each other (a DEA that moves within a few samples)
-  the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
-  −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
+  and the rate states are kept out of that update (a staged update: rates, then θ, g̃). While
+  jumps follow each other (a DEA that moves within a few samples) the regime holds for
+  `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows −ζ1z/d instead of
+  lagging behind the body model. After a jump the DEA is taken as steady.
 
 Known effort. With `actuation` ('torque' or 'acceleration') and the effort held over each interval
 (`applied_effort`, u_{k-1} at sample k), a step Δu of the effort at the start of the interval is
