@@ -17,14 +17,22 @@ Regimes. Two extended Kalman filters on this state run as an interacting multipl
 
 The model probabilities come from the likelihood of every innovation, with Markov switching
 rates `to_moving_rate` and `to_steady_rate`; the output is the probability-weighted mix and its
-covariance. A normalized test on the ζ2 innovation tells a single slow drift (the IMM's job)
-from a step of the base acceleration:
+covariance.
 
-- DEA jump: when the −ζ2x innovation exceeds `jump_nis` (in both models), θ and g̃ are measured
-  afresh (means from the readings, covariance inflated and decorrelated) and the rate states are
-  kept out of that update. While jumps follow each other (a DEA that moves within a few samples)
-  the regime holds for `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows
-  −ζ1z/d instead of lagging behind the body model. After a jump the DEA is taken as steady.
+Update. Each model takes the four measurements in one joint update, linearized at its prediction
+(S = H P Hᵀ + R inverted in 2x2 blocks: the rates' rows, then the ζ2 rows given them); its
+likelihood is that of the joint innovation. Where l ω² is far from linear over the ω innovation
+(l ν_ω² above the ζ2z noise sd) the ζ2 rows follow the rates' update instead, relinearized.
+
+A normalized test on the ζ2 innovation tells a single slow drift (the IMM's job) from a step of
+the base acceleration:
+
+- DEA jump: when the −ζ2x innovation given the rates' rows exceeds `jump_nis` (in both models),
+  θ and g̃ are measured afresh (means from the readings, covariance inflated and decorrelated)
+  and the rate states are kept out of that update (a staged update: rates, then θ, g̃). While
+  jumps follow each other (a DEA that moves within a few samples) the regime holds for
+  `jump_hold` after the last one and ω̇, j are released, so that ω̇ follows −ζ1z/d instead of
+  lagging behind the body model. After a jump the DEA is taken as steady.
 
 Known effort. With `actuation` ('torque' or 'acceleration') and the effort held over each interval
 (`applied_effort`, u_{k-1} at sample k), a step Δu of the effort at the start of the interval is
@@ -105,8 +113,28 @@ _CONSIDER = {size: (_consider_masks(size, False), _consider_masks(size, True))
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
-# ω and b_g, the states of the gyro's row, as a slice
-_RATE_STATES = slice(OMEGA, GYRO_BIAS + 1, GYRO_BIAS - OMEGA)
+# Variance of an absent measurement row (h = 0, ν = 0): it then adds nothing to the update or the
+# likelihood.
+_ABSENT_VARIANCE = 1.0
+
+
+def _row_template(size, gyro_row, omega_dot_row):
+    """Return H (2, 4, n) of ω_g, −ζ1z/d, −ζ2x, ζ2z with only its constant entries (ζ2 rows 0)."""
+    h = np.zeros((2, 4, size))
+    if gyro_row:
+        h[:, 0, OMEGA] = h[:, 0, GYRO_BIAS] = 1.0
+    if omega_dot_row:
+        h[:, 1, OMEGA_DOT] = 1.0
+    return h
+
+
+# _ROW_TEMPLATES[size][(gyro row present, −ζ1z/d row present)]
+_ROW_TEMPLATES = {size: {(a, b): _row_template(size, a, b) for a in (False, True)
+                         for b in (False, True)} for size in (7, 8, 9)}
+# Entries (model, row, state) of the −ζ2x and ζ2z rows that depend on the state, as _solve
+# lists their values.
+_ZETA2_ENTRIES = (np.repeat([0, 1], 6), np.tile([2, 2, 2, 3, 3, 3], 2),
+                  np.tile([THETA, OMEGA_DOT, G_TILDE, THETA, OMEGA, G_TILDE], 2))
 
 
 @dataclass(frozen=True)
@@ -320,23 +348,20 @@ class FusedEstimator:
         tun = self._tuning
         dt = t - self._t
         self._t = t
-        if self._x is None or not 0.0 < dt <= tun.max_gap:
-            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
-                        cf_g_tilde, cf_g_tilde_variance)
-        else:
-            self._filter(dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
-                         var_cosine)
+        if self._x is not None and 0.0 < dt <= tun.max_gap and self._filter(
+                dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
+                var_cosine):
             out = self._combine()
             # The closed form is unbiased: a filter further from it than divergence_sigmas of
             # its noise has diverged (or is non-finite, or has lost g̃ > 0).
             off = out[0] - cf_theta
-            if (off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance
-                    and math.isfinite(self._p.sum()) and min(self._x[:, G_TILDE].tolist()) > 0.0):
+            if off * off <= tun.divergence_sigmas ** 2 * cf_theta_variance and out[11]:
                 self._bias, self._bias_variance = out[7:9]
                 self._gains, self._gain_variances = out[9:11]
                 return self._output(out, beta, beta_variance)
-            self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance,
-                        cf_g_tilde, cf_g_tilde_variance)
+        # (re)start: no filter yet, a gap, or a filter that failed or diverged
+        self._start(gyro, omega_dot, var_omega_dot, cf_theta, cf_theta_variance, cf_g_tilde,
+                    cf_g_tilde_variance)
         return self._output(self._combine(), beta, beta_variance)
 
     @staticmethod
@@ -381,12 +406,12 @@ class FusedEstimator:
         self._jump_until = -math.inf
 
     def _transition(self, dt, effort_step):
-        """Return the stacked F, Q of [steady, moving] for this time step."""
+        """Return the stacked F, Fᵀ, Q of [steady, moving] for this time step."""
         n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
         if not abs(dt - self._transition_dt) <= 1e-9 * dt:
             self._build_transition(dt)
-        f = self._f
+        f, f_t = self._f, self._f_t
         if effort_step != 0.0:
             # The effort steps at the start of the interval: ω̇ by RATE_GAIN times the step,
             # integrated into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it
@@ -397,10 +422,11 @@ class FusedEstimator:
             f[:, OMEGA_DOT, RATE_GAIN] = effort_step
             if n > DEA_GAIN:
                 f[:, THETA, DEA_GAIN] = effort_step
-        return f, self._noise
+            f_t = f.transpose(0, 2, 1)
+        return f, f_t, self._noise
 
     def _build_transition(self, dt):
-        """Build self._f (without effort) and self._noise for this time step."""
+        """Build self._f, its transpose self._f_t (without effort), self._noise for this dt."""
         tun = self._tuning
         n = self._size
         self._transition_dt = dt
@@ -414,6 +440,7 @@ class FusedEstimator:
         f[0, DEA_RATE, DEA_RATE] = 0.0
         f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
+        self._f_t = f.transpose(0, 2, 1).copy()
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
             q = np.zeros((2, n, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
@@ -430,7 +457,12 @@ class FusedEstimator:
 
     def _filter(self, dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
                 var_cosine):
-        """One IMM cycle: mix, predict, update both models, detect jumps, reweight."""
+        """
+        One IMM cycle: mix, predict, update both models, detect jumps, reweight.
+
+        Returns False (and leaves the models) if an innovation covariance is not positive
+        definite: the filter has failed and restarts.
+        """
         tun = self._tuning
         x, p = self._x, self._p
         mu_steady, mu_moving = self._mu
@@ -446,12 +478,12 @@ class FusedEstimator:
         dx = x[0] - x[1]
         n = self._size
         # mean of the covariances plus the spread of the means
-        spread = np.array(((w00 * w01,), (w10 * w11,)))
-        p = (w @ p.reshape(2, n * n) + spread * (dx[:, None] * dx).ravel()).reshape(2, n, n)
+        spread = np.multiply.outer(np.array((w00 * w01, w10 * w11)), np.multiply.outer(dx, dx))
+        p = (w @ p.reshape(2, n * n)).reshape(2, n, n) + spread
         x = w @ x
-        f, q = self._transition(dt, effort_step)
+        f, f_t, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
-        p = f @ p @ f.transpose(0, 2, 1) + q
+        p = f @ p @ f_t + q
         if effort_step != 0.0 and tun.effort_gain_spread > 0.0:
             # The gains are not constants of the plant (in acceleration mode they change with β
             # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
@@ -460,56 +492,81 @@ class FusedEstimator:
             for state, target in pairs[:self._size - RATE_GAIN]:
                 spread = tun.effort_gain_spread * effort_step * x[:, state]
                 p[:, target, target] += spread * spread
-        x_rates, p_rates, misfit = self._rates(x, p, gyro, omega_dot, var_omega_dot)
-        ph, s, nu = self._sine_row(x_rates, p_rates, sine, var_sine)
-        outlier = min(nu[0] * nu[0] / s[0], nu[1] * nu[1] / s[1]) > (
-            tun.jump_nis_continue if self._in_jump else tun.jump_nis)
+        rows = (gyro is not None, True, True, True)
+        z = (gyro[0] if gyro is not None else 0.0, omega_dot, sine, cosine)
+        variances = (gyro[1] if gyro is not None else _ABSENT_VARIANCE, var_omega_dot, var_sine,
+                     var_cosine)
+        joint = self._solve(x, p, rows, z, variances)
+        if joint is None:
+            return False
+        hp, ph, solved, misfit, sine_nis, curvature = joint
+        outlier = min(sine_nis) > (tun.jump_nis_continue if self._in_jump else tun.jump_nis)
         self._jumps = self._jumps + 1 if outlier else 0
         if self._jumps >= 2:
             self._jump_until = self._t + tun.jump_hold
         jump = self._in_jump = outlier or self._t <= self._jump_until
-        if jump:
-            nu2 = (omega_dot - x[:, OMEGA_DOT]) ** 2 / (p[:, OMEGA_DOT, OMEGA_DOT] + var_omega_dot)
-            self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
-            if self._released:
-                # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
-                # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
-                # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
-                p[:, OMEGA_DOT, OMEGA_DOT] += tun.jump_release * var_omega_dot
-                p[:, JERK, JERK] += tun.jump_release * var_omega_dot / (dt * dt)
-                x_rates, p_rates, _ = self._rates(x, p, gyro, omega_dot, var_omega_dot)
-            x, p = x_rates, p_rates
-            s_term = sine + self._distance * x[:, OMEGA_DOT]
-            c_term = cosine + self._distance * x[:, OMEGA] ** 2
-            x[:, THETA] = np.arctan2(s_term, c_term)
-            x[:, G_TILDE] = np.hypot(s_term, c_term)
-            p[:, (THETA, G_TILDE), :] = 0.0
-            p[:, :, (THETA, G_TILDE)] = 0.0
-            p[:, THETA, THETA] = tun.jump_theta_sd ** 2
-            p[:, G_TILDE, G_TILDE] = tun.jump_g_tilde_sd ** 2
-            ph, s, nu = self._sine_row(x, p, sine, var_sine)
-        else:
-            x, p = x_rates, p_rates
+        if not jump:
             self._released = False
-        misfit = _add(misfit, _correct(x, p, ph, s, nu, jump))
-        misfit = _add(misfit, _correct(x, p, *self._cosine_row(x, p, cosine, var_cosine), jump))
+            if curvature * curvature <= var_cosine:
+                _correct(x, p, hp, ph, solved, False)
+            elif not (self._update(x, p, rows[:2] + (False, False), z, variances, False)
+                      and self._update(x, p, (False, False, True, True), z, variances, False)):
+                # l ω² far from linear over the ω innovation: the ζ2 rows follow the rates'
+                return False
+        elif not self._jump_update(x, p, dt, rows, z, variances):
+            return False
         self._x = x
         self._p = 0.5 * (p + p.transpose(0, 2, 1))
         if jump:
             self._mu = _AFTER_JUMP
-            return
-        # misfit = sum of nu^2 / s + log s = -2 log-likelihood of the sample
+            return True
+        # misfit = νᵀ S⁻¹ ν + log det S = -2 log-likelihood of the sample
         steady, moving = -0.5 * misfit[0], -0.5 * misfit[1]
         top = max(steady, moving)
         steady = max(prior[0] * math.exp(steady - top), tun.probability_floor)
         moving = max(prior[1] * math.exp(moving - top), tun.probability_floor)
         self._mu = (steady / (steady + moving), moving / (steady + moving))
+        return True
+
+    def _jump_update(self, x, p, dt, rows, z, variances):
+        """
+        Update both predicted models at a jump, in place, staged (jumps are rare).
+
+        The rates' rows first, then θ and g̃ afresh from the readings, then the ζ2 rows with
+        the rate states as consider states. False if an S is not positive definite.
+        """
+        tun = self._tuning
+        _, omega_dot, sine, cosine = z
+        var_omega_dot = variances[1]
+        nu2 = (omega_dot - x[:, OMEGA_DOT]) ** 2 / (p[:, OMEGA_DOT, OMEGA_DOT] + var_omega_dot)
+        self._released = self._released or min(nu2.tolist()) > tun.jump_release_nis
+        if self._released:
+            # ω̇ off its model too (once in a run of jumps): the body moves with the DEA,
+            # release ω̇ and j from their model so that ω̇ follows −ζ1z/d. A body that
+            # keeps its motion through the jump keeps its ω̇ (θ is then measured precisely).
+            p[:, OMEGA_DOT, OMEGA_DOT] += tun.jump_release * var_omega_dot
+            p[:, JERK, JERK] += tun.jump_release * var_omega_dot / (dt * dt)
+        if not self._update(x, p, rows[:2] + (False, False), z, variances, False):
+            return False
+        s_term = sine + self._distance * x[:, OMEGA_DOT]
+        c_term = cosine + self._distance * x[:, OMEGA] ** 2
+        x[:, THETA] = np.arctan2(s_term, c_term)
+        x[:, G_TILDE] = np.hypot(s_term, c_term)
+        p[:, (THETA, G_TILDE), :] = 0.0
+        p[:, :, (THETA, G_TILDE)] = 0.0
+        p[:, THETA, THETA] = tun.jump_theta_sd ** 2
+        p[:, G_TILDE, G_TILDE] = tun.jump_g_tilde_sd ** 2
+        return self._update(x, p, (False, False, True, True), z, variances, True)
 
     def _combine(self):
-        """Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix)."""
+        """
+        Return θ, ω, ω̇, g̃, their variances, b_g, var b_g, gains, their variances (mix).
+
+        The last element tells whether both models are sound: finite variances and g̃ > 0.
+        """
         mu0, mu1 = self._mu
         x0, x1 = self._x.tolist()
-        p0, p1 = np.diagonal(self._p, axis1=1, axis2=2).tolist()
+        p0, p1 = self._p.diagonal(0, 1, 2).tolist()
         out = []
         for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS):
             # the mixture's variance: mean of the variances plus spread of the means
@@ -521,71 +578,92 @@ class FusedEstimator:
         variances = tuple(mu0 * p0[i] + mu1 * p1[i] for i in range(RATE_GAIN, self._size))
         return (theta, omega, mu0 * x0[OMEGA_DOT] + mu1 * x1[OMEGA_DOT], g_tilde, var_theta,
                 var_omega, var_g, bias, var_bias, gains + self._gains[len(gains):],
-                variances + self._gain_variances[len(variances):])
+                variances + self._gain_variances[len(variances):],
+                math.isfinite(sum(p0) + sum(p1)) and min(x0[G_TILDE], x1[G_TILDE]) > 0.0)
 
-    def _rates(self, x, p, gyro, omega_dot, var_omega_dot):
-        """Update copies of both models with ω_g (if valid) and −ζ1z/d; return x, p, misfit."""
-        x = x.copy()
-        p = p.copy()
-        misfit = (0.0, 0.0)
-        if gyro is not None:
-            rate, variance = gyro
-            ph = p[:, :, OMEGA] + p[:, :, GYRO_BIAS]
-            (a0, b0), (a1, b1) = ph[:, _RATE_STATES].tolist()
-            (w0, c0), (w1, c1) = x[:, _RATE_STATES].tolist()
-            misfit = _correct(x, p, ph, (a0 + b0 + variance, a1 + b1 + variance),
-                              (rate - w0 - c0, rate - w1 - c1), False)
-        ph = p[:, :, OMEGA_DOT].copy()
-        (s0, s1), (a0, a1) = ph[:, OMEGA_DOT].tolist(), x[:, OMEGA_DOT].tolist()
-        misfit = _add(misfit, _correct(x, p, ph, (s0 + var_omega_dot, s1 + var_omega_dot),
-                                       (omega_dot - a0, omega_dot - a1), False))
-        return x, p, misfit
+    def _solve(self, x, p, rows, z, variances):
+        """
+        Linearize the rows ω_g, −ζ1z/d, −ζ2x, ζ2z at x; return H P, P Hᵀ, S⁻¹ | S⁻¹ν, misfit, NIS.
 
-    def _sine_row(self, x, p, sine, variance):
-        """Return P hᵀ, h P hᵀ + r and the innovation of −ζ2x = g̃ sin θ − l ω̇ (both models)."""
+        rows: which of the four are present (an absent row has h = 0, ν = 0 and unit variance,
+        so it adds nothing); z: the readings, variances: their noise. Returns H P (2, 4, n), its
+        transpose P Hᵀ (P is symmetric), [S⁻¹ | S⁻¹ν] (2, 4, 5), νᵀ S⁻¹ ν + log det S and the
+        normalized −ζ2x innovation given the rates' rows (pairs of floats), and l ν_ω² (see
+        _filter); or None if an S is not positive definite.
+        """
         lever = self._distance
-        rows, nu = [], []
-        pad = (0.0,) * (self._size - 7)
-        for theta, _, omega_dot, _, _, _, g_tilde in x[:, :7].tolist():
-            sin_t = math.sin(theta)
-            rows.append((g_tilde * math.cos(theta), 0.0, -lever, 0.0, 0.0, 0.0, sin_t) + pad)
-            nu.append(sine - g_tilde * sin_t + lever * omega_dot)
-        return _project(p, rows, variance) + (nu,)
+        rate, omega_dot, sine, cosine = z
+        on_sine, on_cosine = (1.0 if present else 0.0 for present in rows[2:])
+        entries, nus = [], []
+        for state in x.tolist():
+            theta, omega, alpha, _, bias, _, g_tilde = state[:7]
+            sin_t, cos_t = math.sin(theta), math.cos(theta)
+            entries += (on_sine * g_tilde * cos_t, -on_sine * lever, on_sine * sin_t,
+                        -on_cosine * g_tilde * sin_t, -2.0 * on_cosine * lever * omega,
+                        on_cosine * cos_t)
+            nu = (rate - omega - bias, omega_dot - alpha, sine - g_tilde * sin_t + lever * alpha,
+                  cosine - g_tilde * cos_t + lever * omega * omega)
+            nus.append([value if present else 0.0 for value, present in zip(nu, rows)])
+        h = _ROW_TEMPLATES[self._size][rows[:2]].copy()
+        h[_ZETA2_ENTRIES] = entries
+        hp = h @ p
+        ph = hp.transpose(0, 2, 1)
+        r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
+                          for value, present in zip(variances, rows))
+        solved, misfit, sine_nis = [], [], []
+        # l ν_ω²: the second-order term of ζ2z over the ω innovation, largest of both models
+        curvature = lever * max(nu[0] * nu[0] for nu in nus)
+        for s, (n0, n1, n2, n3) in zip((h @ ph).tolist(), nus):
+            # S in 2x2 blocks: A of the rates' rows, B their coupling to the ζ2 rows, D
+            (s00, s01, s02, s03), (_, s11, s12, s13), (_, _, s22, s23), (_, _, _, s33) = s
+            s00, s11, s22, s33 = s00 + r0, s11 + r1, s22 + r2, s33 + r3
+            det_a = s00 * s11 - s01 * s01
+            if not (s00 > 0.0 and det_a > 0.0):
+                return None
+            # G = A⁻¹ B; C = D − Bᵀ G, the covariance of the ζ2 innovations given the rates'
+            g00, g01 = (s11 * s02 - s01 * s12) / det_a, (s11 * s03 - s01 * s13) / det_a
+            g10, g11 = (s00 * s12 - s01 * s02) / det_a, (s00 * s13 - s01 * s03) / det_a
+            c00 = s22 - s02 * g00 - s12 * g10
+            c01 = s23 - s02 * g01 - s12 * g11
+            c11 = s33 - s03 * g01 - s13 * g11
+            det_c = c00 * c11 - c01 * c01
+            if not (c00 > 0.0 and det_c > 0.0):
+                return None
+            i00, i01, i11 = c11 / det_c, -c01 / det_c, c00 / det_c
+            # the ζ2 innovations given the rates', and S⁻¹ν
+            m2, m3 = n2 - g00 * n0 - g10 * n1, n3 - g01 * n0 - g11 * n1
+            y2, y3 = i00 * m2 + i01 * m3, i01 * m2 + i11 * m3
+            y0 = (s11 * n0 - s01 * n1) / det_a - g00 * y2 - g01 * y3
+            y1 = (s00 * n1 - s01 * n0) / det_a - g10 * y2 - g11 * y3
+            # S⁻¹ = [[A⁻¹ + E Gᵀ, −E], [−Eᵀ, C⁻¹]] with E = G C⁻¹
+            e00, e01 = g00 * i00 + g01 * i01, g00 * i01 + g01 * i11
+            e10, e11 = g10 * i00 + g11 * i01, g10 * i01 + g11 * i11
+            a00 = s11 / det_a + e00 * g00 + e01 * g01
+            a01 = -s01 / det_a + e00 * g10 + e01 * g11
+            a11 = s00 / det_a + e10 * g10 + e11 * g11
+            solved += (a00, a01, -e00, -e01, y0, a01, a11, -e10, -e11, y1,
+                       -e00, -e10, i00, i01, y2, -e01, -e11, i01, i11, y3)
+            misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
+                          + math.log(det_c))
+            sine_nis.append(m2 * m2 / c00)
+        return hp, ph, np.array(solved).reshape(2, 4, 5), misfit, sine_nis, curvature
 
-    def _cosine_row(self, x, p, cosine, variance):
-        """Return P hᵀ, h P hᵀ + r and the innovation of ζ2z = g̃ cos θ − l ω² (both models)."""
-        lever = self._distance
-        rows, nu = [], []
-        pad = (0.0,) * (self._size - 7)
-        for theta, omega, _, _, _, _, g_tilde in x[:, :7].tolist():
-            cos_t = math.cos(theta)
-            rows.append((-g_tilde * math.sin(theta), -2.0 * lever * omega, 0.0, 0.0, 0.0, 0.0,
-                         cos_t) + pad)
-            nu.append(cosine - g_tilde * cos_t + lever * omega * omega)
-        return _project(p, rows, variance) + (nu,)
+    def _update(self, x, p, rows, z, variances, jump):
+        """Apply these rows (see _solve) to both models in place; False if S is not definite."""
+        joint = self._solve(x, p, rows, z, variances)
+        if joint is not None:
+            _correct(x, p, *joint[:3], jump)
+        return joint is not None
 
 
-def _project(p, rows, variance):
-    """Return P hᵀ and h P hᵀ + variance (a list) for the measurement rows h of both models."""
-    h = np.array(rows)
-    ph = (p @ h[:, :, None])[:, :, 0]
-    return ph, ((ph * h).sum(1) + variance).tolist()
-
-
-def _add(a, b):
-    return a[0] + b[0], a[1] + b[1]
-
-
-def _correct(x, p, ph, s, nu, jump):
+def _correct(x, p, hp, ph, solved, jump):
     """
-    Apply one scalar measurement to both models in place; return their nu^2 / s + log s.
+    Apply a joint update to both models in place: K = P Hᵀ S⁻¹, x += K ν, P -= K H P.
 
-    ph = P hᵀ (2, n), s = h P hᵀ + r and nu the innovations (pairs of floats); the consider
-    states (see _consider_masks) are those of a jump or not.
+    hp = H P (2, m, n), ph = P Hᵀ, solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1); the consider states
+    (see _consider_masks) are those of a jump or not.
     """
-    (s0, s1), (n0, n1) = s, nu
-    k = ph / np.array(((s0,), (s1,)))
-    keep, mask = _CONSIDER[k.shape[1]][jump]
-    x += k * np.array(((n0,), (n1,))) * keep
-    p -= k[:, :, None] * ph[:, None, :] * mask
-    return n0 * n0 / s0 + math.log(s0), n1 * n1 / s1 + math.log(s1)
+    gain = ph @ solved
+    keep, mask = _CONSIDER[ph.shape[1]][jump]
+    x += gain[:, :, -1] * keep
+    p -= gain[:, :, :-1] @ hp * mask
