@@ -160,5 +160,7 @@ def test_demo_systems(name, mode):
     assert sim == {'lockstep': True, 'publish_clock': True, 'real_time_factor': 0.0}
     assert yaml.safe_load(paper.read_text())['/**/vdi_sim']['ros__parameters']['actuation'] == \
         mode
-    for other in ('vdi_estimator', 'vdi_controller'):
-        assert nodes[other].parameter_overrides == {'use_sim_time': True}
+    # Lockstep: each set waits for the effort answering the previous one, as the sim does.
+    assert nodes['vdi_estimator'].parameter_overrides == {'use_sim_time': True,
+                                                         'effort_wait': 1.0}
+    assert nodes['vdi_controller'].parameter_overrides == {'use_sim_time': True}
