@@ -161,6 +161,6 @@ def test_demo_systems(name, mode):
     assert yaml.safe_load(paper.read_text())['/**/vdi_sim']['ros__parameters']['actuation'] == \
         mode
     # Lockstep: each set waits for the effort answering the previous one, as the sim does.
-    assert nodes['vdi_estimator'].parameter_overrides == {'use_sim_time': True,
-                                                         'effort_wait': 1.0}
+    assert nodes['vdi_estimator'].parameter_overrides == {
+        'use_sim_time': True, 'effort_wait': 1.0}
     assert nodes['vdi_controller'].parameter_overrides == {'use_sim_time': True}
