@@ -383,7 +383,8 @@ class EstimatorNode(Node):
                 if self._effort_timer.is_canceled():
                     self._effort_timer.reset()
                 return
-            self._effort_timer.cancel()
+            if self._effort_wait > 0.0:   # no timer to stop in real time: keep the path lean
+                self._effort_timer.cancel()
             self._publish(self._pending.popleft())
 
     def _must_wait(self):
