@@ -77,11 +77,10 @@ def test_demo_bag_replays_and_reprocesses_to_the_recorded_inclination(
     assert probe.wait_until(lambda: replayed.subscription.get_publisher_count() == 1,
                             30.0), estimator.output
     player = processes([str(executable_path('vdi_bringup', 'play')), str(bag), '--rate', '0',
-                        '--topics', *PLAYED], 'play')
+                        '--pace-by', 'inclination', '--topics', *PLAYED], 'play')
     assert player.wait(timeout=60) == 0, player.output
-    # The bag (about 300 samples per topic) is shorter than the estimator's queue (1000): a
-    # best-effort reader that lags cannot lose any of it (longer bags: --pace-by inclination);
-    # anything lost fails below.
+    # Paced by the answers: a burst of the whole bag (--rate 0 alone) lost samples between the
+    # processes in CI. Anything lost fails below.
     assert probe.wait_until(lambda: len(replayed) >= len(complete), 10.0), (
         len(replayed), player.output, estimator.output)
     time.sleep(0.2)   # nothing more may come

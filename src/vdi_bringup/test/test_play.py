@@ -119,7 +119,8 @@ def test_rate_one_keeps_the_recorded_timing(processes, listener, tmp_path):
 def test_rate_zero_is_lossless_and_faster_than_real_time(processes, listener, tmp_path):
     seconds = 10.0
     write_bag(tmp_path / 'bag', seconds)
-    # The queue holds the bag: lossless as long as the listener lags by less (see play.py).
+    # A reliable listener whose queue holds the bag: what the burst loses in transit is
+    # repaired before the player exits (see play.py).
     heard = listener(TOPICS, depth=1000)
     player = processes([tool('play'), str(tmp_path / 'bag'), '--rate', '0'], 'play')
     assert player.wait(timeout=60) == 0, player.output

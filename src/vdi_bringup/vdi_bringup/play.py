@@ -13,15 +13,15 @@ the subscribers' side of the match.
 
 Timing: message i goes out at start + (t_i - t_0) / rate on the steady clock, t_i its recorded
 (reception) time. With --rate 0 they go out back to back, and at the end the player waits (at
-most FLUSH_TIMEOUT s) until the reliable subscribers have acknowledged the last ones. Nothing in
-DDS tells a publisher that a subscriber has *taken* a message: an acknowledgement only says that
-the sample is in the reader's queue (a reliable depth-100 reader acknowledged, then lost, 770 of
-1000 messages when the writer was paced by acknowledgements), acknowledgements come with the
-writer's periodic heartbeat (Fast DDS: 3 s; pacing by them gave 70 messages/s), and a best-effort
-reader sends none. So with --rate 0 a subscriber loses nothing as long as it lags by less than
-its queue depth: the estimator's queue_depth (1000) holds 10 s of 100 Hz data, record's 5000.
-For longer bags into a slower consumer, --pace-by TOPIC closes the loop where DDS cannot: TOPIC
-is the consumer's answer (the estimator's inclination, stamped with the sample it answers), and
+most FLUSH_TIMEOUT s) until the reliable subscribers have acknowledged the last ones. Such a
+burst can lose samples between two processes before they reach the reader's queue (1207
+messages in 0.07 s into a busy estimator lost a fifth: best-effort samples are gone, a reliable
+one is repaired only at the writer's next heartbeat, Fast DDS: 3 s), and nothing in DDS tells a
+publisher that a subscriber has *taken* a message: an acknowledgement only says that the sample
+is in the reader's queue (a reliable depth-100 reader acknowledged, then lost, 770 of 1000
+messages when the writer was paced by acknowledgements; pacing by them gave 70 messages/s).
+For a lossless replay, --pace-by TOPIC closes the loop where DDS cannot: TOPIC is the
+consumer's answer (the estimator's inclination, stamped with the sample it answers), and
 a message whose header stamp is more than --pace-window s ahead of the newest answer waits for
 it; so play goes at the consumer's speed and at most that window is in flight. Messages without
 a header are not held; after PACE_STALL s without an answer (a consumer that dropped a sample)
@@ -289,7 +289,7 @@ def parse_arguments(argv):
     parser.add_argument('bag', type=Path, metavar='BAG', help='bag directory')
     parser.add_argument('-r', '--rate', type=float, default=1.0, metavar='F',
                         help='speed factor of the recorded timing (default 1); 0: back to back '
-                        '(lossless while each subscriber lags by less than its queue depth)')
+                        '(a burst: lossless with --pace-by)')
     parser.add_argument('-l', '--loop', action='store_true', help='start again at the end')
     parser.add_argument('--clock', action='store_true',
                         help='publish /clock with the recorded times (for use_sim_time)')
