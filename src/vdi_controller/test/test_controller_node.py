@@ -298,7 +298,7 @@ def test_unusable_fields_are_not_acted_on(make_rig):
 
 # Safe states.
 
-def test_stale_input_on_the_node_clock_within_timeout_plus_one_period(make_rig):
+def test_stale_input_on_the_node_clock_at_the_timeout(make_rig):
     timeout, step_ns = 0.2, 1_000_000
     rig = make_rig([('use_sim_time', True), ('input_timeout', timeout)])
     now_ns = round(T0 * 1e9)
@@ -325,8 +325,10 @@ def test_stale_input_on_the_node_clock_within_timeout_plus_one_period(make_rig):
         stale = [s for s in rig.states if s.status == ControllerState.STATUS_STALE_INPUT]
     delay = seconds(stale[0].header.stamp) - T0
     print(f'STALE_INPUT {delay * 1e3:.1f} ms of node time after the last inclination '
-          f'(input_timeout {timeout * 1e3:.0f} ms, check period {timeout * 100:.0f} ms)')
-    assert timeout < delay <= timeout * 1.1 + step_ns * 1e-9 + 1e-9
+          f'(input_timeout {timeout * 1e3:.0f} ms)')
+    # The watchdog's period is the timeout, restarted by each inclination: it fires on the
+    # first node time step at or past it.
+    assert timeout - 1e-9 <= delay <= timeout + step_ns * 1e-9 + 1e-9
     assert rig.efforts[-1].effort == 0.0
     assert rig.efforts[-1].header.stamp == stale[0].header.stamp
     _, state = rig.answer(inclination(seconds(stale[0].header.stamp), theta=0.1))
