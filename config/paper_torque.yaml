@@ -27,7 +27,7 @@
     base_profile: none         # base at rest
     heave_amplitude: 0.0       # m/s^2
 
-# vdi_estimator: the defaults of config/vdi.yaml (closed form). Section owned by the estimator.
+# vdi_estimator: the defaults of config/vdi.yaml (the fused estimator). Section owned by the estimator.
 
 # vdi_controller: the paper's gains (vdi-model.md section 5) with this project's projection
 # bounds, effort limit and fall angle (the torque.* preset of config/vdi.yaml). Every

@@ -58,7 +58,7 @@
 /**/vdi_estimator:
   ros__parameters:
     axes: 1                    # 1 | 2: also two_axis_inclination from imu/left (read-only)
-    mode: closed_form          # closed_form | fused (quieter; see docs/interfaces.md)
+    mode: fused                # fused | closed_form (the paper's, sample by sample)
     actuation: torque          # none | torque | acceleration: what the commands on effort are
     effort_wait: 0.0           # s a set waits for the effort answering the previous one (lockstep)
     centripetal_source: accelerometers   # accelerometers | gyro

@@ -2,8 +2,8 @@
 A recorded demo run, replayed into a fresh estimator and reprocessed offline, gives it back.
 
 One demo run (torque, 10 deg, 3 s) is recorded with its sensor topics and efforts; `play
---rate 0` sends those into a new estimator_node (config/vdi.yaml, told the efforts) and
-`reprocess` runs the estimator's pure modules over the same bag. Same samples, same
+--rate 0` sends those into a new estimator_node (config/vdi.yaml: the fused estimator, told the
+efforts) and `reprocess` runs the estimator's pure modules over the same bag. Same samples, same
 efforts, same synchronization, same arithmetic: both must give the recorded inclination back
 sample for sample, to rounding (1e-12; the batch of reprocess is the same code as update).
 """

@@ -339,7 +339,8 @@ def parse_arguments(argv):
     parser.add_argument('-o', '--output', type=Path, required=True, metavar='OUT',
                         help='output bag directory (must not exist)')
     parser.add_argument('--mode', choices=ESTIMATOR_SCHEMA.by_name['mode'].choices,
-                        help='estimator mode (default: from the parameters, closed_form)')
+                        help='estimator mode (default: from the parameters, '
+                        f"{ESTIMATOR_SCHEMA.by_name['mode'].default})")
     parser.add_argument('-p', '--parameter', dest='overrides', action='append', default=[],
                         type=parameter_override, metavar='NAME:=VALUE',
                         help='estimator parameter, after the files (repeatable)')

@@ -80,8 +80,8 @@ ESTIMATOR_SCHEMA = Schema([
     Parameter('axes', 1, '1: inclination only; 2: also two_axis_inclination (roll and pitch, '
               'vdi-model.md section 9) from imu/left besides front, rear and a 3-axis gyro',
               low=1, high=2, read_only=True),
-    Parameter('mode', 'closed_form', "estimator: the paper's closed form, or fused "
-              '(closed-form immunity, gyro quietness)',
+    Parameter('mode', 'fused', 'estimator: fused (closed-form immunity, gyro quietness) or the '
+              "paper's closed form",
               choices=ESTIMATOR_MODES),
     Parameter('centripetal_source', 'accelerometers',
               'where the centripetal term l omega^2 of g_tilde cos(theta) comes from',
