@@ -375,7 +375,7 @@ def main(argv=None):
     output.mkdir(parents=True, exist_ok=True)
     base_system = replace(load_system(config_dir() / system_file).with_parameters(changes),
                           composed=options.composed)
-    regulated = None
+    regulated = estimator_mode = None
     rows, runs, started = [], [], time.monotonic()
     for angle in angles:
         label = f'{options.mode} {angle_name} = {angle:g} deg'
@@ -383,6 +383,7 @@ def main(argv=None):
             {'vdi_sim': {'initial_beta': math.radians(angle), 'paused': True}})
         reference = run_closed_loop(scenario_from_system(system, options.duration))
         regulated = reference.scenario.regulated
+        estimator_mode = reference.scenario.estimator_mode
         bag = output / f'{angle:g}deg'
         shutil.rmtree(bag, ignore_errors=True)
         with open(output / f'{angle:g}deg.log', 'w') as log:
@@ -398,7 +399,8 @@ def main(argv=None):
     figures = write_figures(runs, output, options.mode)
     unit = runs[0].effort_unit
     table = '\n'.join([
-        f'{options.mode} mode, {options.duration:g} s simulated per run, regulated angle: '
+        f'{options.mode} mode, {estimator_mode} estimator, {options.duration:g} s simulated per '
+        'run, regulated angle: '
         f'{regulated} (settle: into +-0.5 deg and stays; RMS after settling; ROS end: means '
         'over the last second)',
         '',
