@@ -1,6 +1,7 @@
 """One DiagnosticStatus per node on /diagnostics at 1 Hz (diagnostic_updater is not a wheel)."""
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from vdi_common.qos import quiet_publisher
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -13,7 +14,8 @@ class DiagnosticsPublisher:
     def __init__(self, node, report, period=1.0):
         self._node = node
         self._report = report
-        self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._publisher = node.create_publisher(
+            DiagnosticArray, '/diagnostics', 10, event_callbacks=quiet_publisher())
         self._timer = node.create_timer(period, self.publish)
 
     def publish(self):

@@ -11,9 +11,10 @@ def sensor_data_qos(depth):
                       history=qos_profile_sensor_data.history)
 
 
-# No QoS event handlers on per-sample endpoints: each costs the executor 12-35 us per wait
-# (measured), a tenth of a node's CPU at 1 kHz; a best-effort volatile reader matches any writer,
-# and the other side still reports an incompatible QoS.
+# No QoS event handlers on the nodes' endpoints, whatever their rate: each handler costs the
+# executor 12-35 us on every wait of the node (measured), a tenth of a node's CPU at 1 kHz; a
+# best-effort volatile reader matches any writer, and the other side still reports an
+# incompatible QoS.
 def quiet_publisher():
     """Return publisher event callbacks that install no handler."""
     return PublisherEventCallbacks(use_default_callbacks=False)

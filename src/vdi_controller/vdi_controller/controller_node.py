@@ -386,7 +386,8 @@ class ControllerNode(Node):
             self._forward_publisher = None
         topic = self._table.values['forward_command_topic']
         if topic:
-            self._forward_publisher = self.create_publisher(Float64MultiArray, topic, 10)
+            self._forward_publisher = self.create_publisher(
+                Float64MultiArray, topic, 10, event_callbacks=quiet_publisher())
 
 
 def main(args=None):

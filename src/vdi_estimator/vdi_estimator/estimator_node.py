@@ -102,7 +102,7 @@ from vdi_common.diagnostics import DiagnosticsPublisher
 from vdi_common.mounting import Mounting
 from vdi_common.node_main import run_node
 from vdi_common.parameters import ParameterTable
-from vdi_common.qos import quiet_subscription, sensor_data_qos
+from vdi_common.qos import quiet_publisher, quiet_subscription, sensor_data_qos
 from vdi_common.stamps import NANOSECONDS
 from vdi_estimator.applied_effort import EffortHistory, REJECT_MODE, REJECT_NON_FINITE
 from vdi_estimator.calibration import RestCalibration
@@ -169,7 +169,8 @@ class EstimatorNode(Node):
         self._started = time.monotonic()
 
         depth = values['queue_depth']
-        self._publisher = self.create_publisher(Inclination, 'inclination', depth)
+        self._publisher = self.create_publisher(
+            Inclination, 'inclination', depth, event_callbacks=quiet_publisher())
         # Reliable and as deep as the inputs: a replay sends the efforts as fast as the samples.
         self._effort_subscription = self.create_subscription(
             EffortCommand, 'effort', self._on_effort, depth, event_callbacks=quiet_subscription())
@@ -181,7 +182,8 @@ class EstimatorNode(Node):
             for source in SOURCES}
         if self._axes == 2:
             self._two_axis_publisher = self.create_publisher(
-                TwoAxisInclination, 'two_axis_inclination', depth)
+                TwoAxisInclination, 'two_axis_inclination', depth,
+                event_callbacks=quiet_publisher())
             self._left_subscription = self.create_subscription(
                 Imu, INPUT_TOPICS[LEFT], partial(self._on_accel, LEFT), sensor_data_qos(depth),
                 raw=True, event_callbacks=quiet_subscription())
