@@ -6,6 +6,7 @@ thread: it records topics, publishes, calls services and sets parameters (ros2cl
 installed here, so the tests do what `ros2 topic`, `ros2 service` and `ros2 param` would).
 """
 
+import json
 import pathlib
 import threading
 import time
@@ -36,13 +37,32 @@ def node_command(role, parameters=None, namespace='/vdi', directory=None):
                                 directory)
 
 
+LAYOUTS = ('separate', 'composed')
+
+
 def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'estimator',
-                                                                     'controller')):
-    """Start nodes with per-role parameter overrides; return {role: ChildProcess}."""
+                                                                     'controller'),
+                layout='separate'):
+    """
+    Start nodes with per-role parameter overrides; return {role: ChildProcess}.
+
+    layout 'composed' runs them all in one `container` process, with the ROS arguments their
+    own processes would get (as `bringup --composed` does): every role maps to that process.
+    """
     parameters = parameters or {}
-    return {role: processes(node_command(role, parameters.get(role), namespace,
-                                         processes.directory),
-                            f'{role}{namespace.replace("/", "_")}') for role in roles}
+    commands = {role: node_command(role, parameters.get(role), namespace, processes.directory)
+                for role in roles}
+    suffix = namespace.replace('/', '_')
+    if layout == 'separate':
+        return {role: processes(command, f'{role}{suffix}') for role, command in commands.items()}
+    spec = processes.directory / f'composed{suffix}.json'
+    spec.write_text(json.dumps([
+        {'package': EXECUTABLES[role][0], 'executable': EXECUTABLES[role][1],
+         'name': EXECUTABLES[role][2], 'arguments': command[1:]}   # from --ros-args on
+        for role, command in commands.items()]))
+    container = processes([str(testing.executable_path('vdi_bringup', 'container')), str(spec)],
+                          f'container{suffix}')
+    return dict.fromkeys(roles, container)
 
 
 class Recording(list):

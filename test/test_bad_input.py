@@ -1,5 +1,7 @@
 """
-Bad input at the node level: each node, run as its own process, is fed malformed streams.
+Bad input at the node level: each node is fed malformed streams, in both layouts.
+
+Each node runs alone, in its own process or composed in a container process.
 
 Every case checks that the node keeps running, reports what the contract documents (a status and
 message on its output, or a rejection it counts), and recovers when good input returns. Inputs
@@ -12,7 +14,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from sensor_msgs.msg import Imu
-from suite import start_suite
+from suite import LAYOUTS, start_suite
 from vdi_msgs.msg import ControllerState, EffortCommand, Inclination, PendulumState
 
 G = 9.81
@@ -75,9 +77,9 @@ class SensorFeed:
             time.sleep(1.0 / RATE_HZ)
 
 
-@pytest.fixture
-def estimator(processes, probe):
-    nodes = start_suite(processes, roles=('estimator',))
+@pytest.fixture(params=LAYOUTS)
+def estimator(processes, probe, request):
+    nodes = start_suite(processes, roles=('estimator',), layout=request.param)
     inclination = probe.record('/vdi/inclination', Inclination)
     feed = SensorFeed(probe)
     # Sets sent before the estimator's subscriptions are matched are lost, not estimated.
@@ -189,8 +191,9 @@ def inclination_message(stamp_ns, theta=0.02, status=Inclination.STATUS_OK):
     return message
 
 
-def test_controller_acts_only_on_usable_inclinations(processes, probe):
-    nodes = start_suite(processes, roles=('controller',))
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_controller_acts_only_on_usable_inclinations(processes, probe, layout):
+    nodes = start_suite(processes, roles=('controller',), layout=layout)
     effort = probe.record('/vdi/effort', EffortCommand)
     state = probe.record('/vdi/controller/state', ControllerState)
     diagnostics = probe.record('/diagnostics', DiagnosticArray)
@@ -248,8 +251,9 @@ def test_controller_acts_only_on_usable_inclinations(processes, probe):
     assert nodes['controller'].popen.poll() is None
 
 
-def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe):
-    nodes = start_suite(processes, {'sim': {'initial_beta': 0.0}}, roles=('sim',))
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_sim_rejects_bad_efforts_and_keeps_publishing(processes, probe, layout):
+    nodes = start_suite(processes, {'sim': {'initial_beta': 0.0}}, roles=('sim',), layout=layout)
     truth = probe.record('/vdi/truth', PendulumState)
     diagnostics = probe.record('/diagnostics', DiagnosticArray)
     publisher = probe.publisher('/vdi/effort', EffortCommand)

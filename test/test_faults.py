@@ -5,7 +5,8 @@ The loop runs in real time at 100 Hz (no lockstep: a dead node must not stall th
 a small initial angle. Each test judges the safety reaction (zero effort within the timeout)
 and the recovery (balanced again) from the topics, against the simulator's ground truth. With
 zero effort the upright body falls within a second or two (it is unstable), so after a node is
-back the plant is reset, as an operator would, and the loop must balance it again.
+back the plant is reset, as an operator would, and the loop must balance it again. The tests that
+kill no node run in both layouts (three processes, and composed in one container).
 """
 
 import math
@@ -14,7 +15,7 @@ import time
 
 import pytest
 from std_srvs.srv import Trigger
-from suite import node_command, start_suite
+from suite import LAYOUTS, node_command, start_suite
 from vdi_msgs.msg import ControllerState, EffortCommand, PendulumState
 from vdi_msgs.srv import ResetSim
 
@@ -54,7 +55,16 @@ def wait_balanced(probe, truth, seconds, timeout, limit_deg=0.5):
 
 @pytest.fixture
 def running_loop(processes, probe):
-    nodes = start_suite(processes, REAL_TIME)
+    return start_loop(processes, probe, 'separate')
+
+
+@pytest.fixture(params=LAYOUTS)
+def running_loop_in_each_layout(processes, probe, request):
+    return start_loop(processes, probe, request.param)
+
+
+def start_loop(processes, probe, layout):
+    nodes = start_suite(processes, REAL_TIME, layout=layout)
     truth = probe.record('/vdi/truth', PendulumState)
     state = probe.record('/vdi/controller/state', ControllerState)
     assert wait_balanced(probe, truth, 2.0, timeout=30.0), nodes['controller'].output
@@ -125,8 +135,8 @@ def test_controller_killed_sim_holds_zero_effort_then_resumes(processes, probe, 
     assert wait_balanced(probe, truth, 2.0, timeout=20.0)
 
 
-def test_sim_reset_mid_run_restarts_plant_and_loop_rebalances(probe, running_loop):
-    _, truth, _ = running_loop
+def test_sim_reset_mid_run_restarts_plant_and_loop_rebalances(probe, running_loop_in_each_layout):
+    _, truth, _ = running_loop_in_each_layout
     # By arrival, not by stamp: paced stamps may lag the wall clock on a loaded machine.
     before = len(truth)
     response = probe.call('/vdi/sim/reset', ResetSim, ResetSim.Request(beta=0.12, omega=0.0))
@@ -138,8 +148,8 @@ def test_sim_reset_mid_run_restarts_plant_and_loop_rebalances(probe, running_loo
     assert wait_balanced(probe, truth, 2.0, timeout=20.0)
 
 
-def test_mode_switch_at_run_time(probe, running_loop):
-    _, truth, state = running_loop
+def test_mode_switch_at_run_time(probe, running_loop_in_each_layout):
+    _, truth, state = running_loop_in_each_layout
     results = probe.set_parameters('/vdi/vdi_controller', {'mode': 'hover'})
     assert not results[0].successful and 'hover' in results[0].reason
     assert state[-1][1].mode == EffortCommand.MODE_TORQUE
