@@ -70,18 +70,23 @@ DEMOS = {
 }
 # The sensor topics too, so that a run can be replayed (`play`) into a live estimator or run
 # through the estimator offline (`reprocess`).
-RECORDED = {
+SENSORS_AND_TRUTH = {
     '/vdi/imu/front': 'sensor_msgs/msg/Imu',
     '/vdi/imu/rear': 'sensor_msgs/msg/Imu',
     '/vdi/gyro': 'sensor_msgs/msg/Imu',
     '/vdi/truth': 'vdi_msgs/msg/PendulumState',
+}
+RECORDED = {
+    **SENSORS_AND_TRUTH,
     '/vdi/inclination': 'vdi_msgs/msg/Inclination',
     '/vdi/effort': 'vdi_msgs/msg/EffortCommand',
     '/vdi/controller/state': 'vdi_msgs/msg/ControllerState',
 }
 # Subscribers each topic has once every node and the recorder are in the graph.
+SENSORS_AND_TRUTH_SUBSCRIBERS = {
+    '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/gyro': 2, '/vdi/truth': 1}
 EXPECTED_SUBSCRIBERS = {
-    '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/gyro': 2, '/vdi/truth': 1,
+    **SENSORS_AND_TRUTH_SUBSCRIBERS,
     '/vdi/inclination': 2, '/vdi/effort': 3, '/vdi/controller/state': 1,
 }
 TWO_AXIS = 'two-axis'
@@ -95,18 +100,15 @@ TWO_AXIS_BASES = {
 }
 TWO_AXIS_SETTLE = 2.5   # s: the acceptance time of issue 15, from which max and RMS tilt count
 TWO_AXIS_RECORDED = {
-    '/vdi/imu/front': 'sensor_msgs/msg/Imu',
-    '/vdi/imu/rear': 'sensor_msgs/msg/Imu',
+    **SENSORS_AND_TRUTH,
     '/vdi/imu/left': 'sensor_msgs/msg/Imu',
-    '/vdi/gyro': 'sensor_msgs/msg/Imu',
-    '/vdi/truth': 'vdi_msgs/msg/PendulumState',
     '/vdi/two_axis_truth': 'vdi_msgs/msg/TwoAxisInclination',
     '/vdi/two_axis_inclination': 'vdi_msgs/msg/TwoAxisInclination',
     '/vdi/two_axis_effort': 'vdi_msgs/msg/TwoAxisEffort',
 }
 TWO_AXIS_EXPECTED_SUBSCRIBERS = {
-    '/vdi/imu/front': 2, '/vdi/imu/rear': 2, '/vdi/imu/left': 2, '/vdi/gyro': 2,
-    '/vdi/truth': 1, '/vdi/two_axis_truth': 1, '/vdi/two_axis_inclination': 2,
+    **SENSORS_AND_TRUTH_SUBSCRIBERS,
+    '/vdi/imu/left': 2, '/vdi/two_axis_truth': 1, '/vdi/two_axis_inclination': 2,
     '/vdi/two_axis_effort': 2,
 }
 # Time for the other processes' views of the graph to catch up with the demo's own.
