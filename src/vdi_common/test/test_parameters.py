@@ -1,16 +1,14 @@
 """ParameterTable declares, rejects bad start-up values and bad run-time sets; Schema agrees."""
 
 import pathlib
-import random
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 from vdi_common.mounting import mounting_parameters
 from vdi_common.parameters import ParameterTable
 from vdi_common.schema import Parameter, ParameterError, Schema, SHARED_PARAMETERS
+from vdi_common.testing import ros_context
 import yaml
 
 ROWS = Schema([
@@ -24,10 +22,8 @@ ROWS = Schema([
 
 @pytest.fixture
 def context():
-    context = Context()
-    rclpy.init(context=context, domain_id=random.randint(150, 230))
-    yield context
-    context.try_shutdown()
+    with ros_context() as context:
+        yield context
 
 
 def make_node(context, overrides=()):

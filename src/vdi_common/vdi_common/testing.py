@@ -1,9 +1,10 @@
 """
-Test support shared by the vdi packages' tests and the system tests (no rclpy).
+Test support shared by the vdi packages' tests and the system tests.
 
 `private_domain()` hands out a ROS domain that no other test on this host holds, from lock files
 in one directory, and that no test used in the last DOMAIN_REST seconds: a killed node's
 endpoints stay in the graph for the DDS lease, and a test must not see another's ghosts.
+`ros_context()` is an rclpy context on such a domain (the only use of rclpy here).
 `ChildProcess` runs a program with its output in a file, bounded in time and stopped by PID.
 `node_command` is the command line of a node as `ros2 run` would start it, with parameter files
 and overrides; `cpu_seconds` serves the tests and the benchmarks alike.
@@ -49,6 +50,22 @@ def private_domain():
             lock.close()
         return
     raise RuntimeError('no free ROS domain id for the test')
+
+
+@contextlib.contextmanager
+def ros_context(domain_id=None):
+    """Yield an initialized rclpy Context on domain_id (None: a private one); shut down after."""
+    import rclpy
+    from rclpy.context import Context
+    with contextlib.ExitStack() as stack:
+        if domain_id is None:
+            domain_id = stack.enter_context(private_domain())
+        context = Context()
+        rclpy.init(context=context, domain_id=domain_id)
+        try:
+            yield context
+        finally:
+            context.try_shutdown()
 
 
 def ros_environment(domain_id, base=None):

@@ -3,10 +3,8 @@
 import uuid
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from vdi_common.testing import ChildProcess, private_domain, ros_environment
+from vdi_common.testing import ChildProcess, private_domain, ros_context, ros_environment
 
 
 @pytest.fixture
@@ -25,10 +23,8 @@ def namespace():
 @pytest.fixture
 def context(domain_id):
     """Return an initialised rclpy Context on the private domain; shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    yield context
-    context.try_shutdown()
+    with ros_context(domain_id) as context:
+        yield context
 
 
 @pytest.fixture
