@@ -35,9 +35,9 @@ from vdi_controller.adaptive import STATUS_FALLEN
 from vdi_controller.adaptive import STATUS_HOLD
 from vdi_estimator import make_estimator
 # The closed form's arithmetic, written to give the same results on floats and arrays.
-from vdi_estimator.closed_form import _cosine_accelerometers
-from vdi_estimator.closed_form import _cosine_gyro
-from vdi_estimator.closed_form import _sine_terms
+from vdi_estimator.closed_form import cosine_accelerometers
+from vdi_estimator.closed_form import cosine_gyro
+from vdi_estimator.closed_form import sine_terms
 from vdi_estimator.estimate import out_of_plane
 from vdi_estimator.estimate import STATUS_DEGRADED
 from vdi_estimator.estimate import STATUS_INVALID
@@ -362,12 +362,12 @@ class _ClosedForms:
         omega = gyro_rate - self.gyro_bias
         var_omega = self.gyro_variance
         lever = self.lever
-        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
+        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = sine_terms(
             lever, self.baseline, fxf, fzf, fxr, fzr, v, v, v, v)
-        cosine = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, v, v, v, v)
+        cosine = cosine_accelerometers(lever, fxf, fzf, fxr, fzr, v, v, v, v)
         if self.gyro_centripetal.any():
             cosine = [np.where(self.gyro_centripetal, g, a) for g, a in zip(
-                _cosine_gyro(lever, self.distance, fzf, fzr, v, v, omega, var_omega), cosine)]
+                cosine_gyro(lever, self.distance, fzf, fzr, v, v, omega, var_omega), cosine)]
         c, var_c, cov = cosine
         g2 = s * s + c * c
         g_tilde = np.sqrt(g2)

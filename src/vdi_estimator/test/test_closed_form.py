@@ -10,6 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from vdi_estimator import closed_form
 from vdi_estimator import make_estimator
 from vdi_estimator.closed_form import ClosedFormEstimator
 from vdi_estimator.estimate import (
@@ -440,3 +441,33 @@ def benchmark(n=20000):
 
 if __name__ == '__main__':
     benchmark()
+
+
+def test_sine_and_cosine_terms_are_the_same_on_floats_and_arrays():
+    # Their contract with the batch harness: arithmetic only, so N loops as arrays give, bit for
+    # bit, what N scalar calls give; the values are the section-3 formulas written out here.
+    rng = np.random.default_rng(7)
+    lever, d, distance = 0.1, 0.25, 2.0
+    fxf, fzf, fxr, fzr = rng.normal(0.0, 5.0, (4, 50))
+    vxf, vzf, vxr, vzr = rng.uniform(1e-4, 2e-4, (4, 50))
+    omega, var_omega = rng.normal(0.0, 1.0, 50), rng.uniform(1e-6, 1e-5, 50)
+    calls = [
+        (closed_form.sine_terms, (lever, d, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)),
+        (closed_form.cosine_accelerometers, (lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)),
+        (closed_form.cosine_gyro, (lever, distance, fzf, fzr, vzf, vzr, omega, var_omega))]
+    for function, arguments in calls:
+        arrays = function(*arguments)
+        for k in range(50):
+            scalars = function(*(a if np.ndim(a) == 0 else float(a[k]) for a in arguments))
+            assert [float(x[k]) for x in arrays] == list(scalars), function.__name__
+    omega_dot, _, s, var_s, _, _ = closed_form.sine_terms(lever, d, fxf, fzf, fxr, fzr, vxf,
+                                                          vzf, vxr, vzr)
+    np.testing.assert_allclose(omega_dot, (fzr - fzf) / d, rtol=1e-15)
+    np.testing.assert_allclose(s, -(fxf + fxr) / 2 - lever * (fzf - fzr), rtol=1e-12)
+    np.testing.assert_allclose(var_s, (vxf + vxr) / 4 + lever ** 2 * (vzf + vzr), rtol=1e-12)
+    c, _, _ = closed_form.cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
+    np.testing.assert_allclose(c, (fzf + fzr) / 2 - lever * (fxf - fxr), rtol=1e-12)
+    c, var_c, _ = closed_form.cosine_gyro(lever, distance, fzf, fzr, vzf, vzr, omega, var_omega)
+    np.testing.assert_allclose(c, (fzf + fzr) / 2 + distance * omega ** 2, rtol=1e-12)
+    np.testing.assert_allclose(var_c, (vzf + vzr) / 4 + (2 * distance * omega) ** 2 * var_omega,
+                               rtol=1e-12)

@@ -63,8 +63,9 @@ CENTRIPETAL_SOURCES = ('accelerometers', 'gyro')
 
 
 # The three functions below use arithmetic operators only, so they give bit-identical results on
-# floats (update) and on numpy arrays (batch).
-def _sine_terms(lever, d, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
+# floats (update) and on numpy arrays (batch, and the batch harness's N loops at once): that is
+# their contract, tested in test_closed_form.py.
+def sine_terms(lever, d, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
     """Return ω̇, var ω̇, S, var S and the covariances of ω̇ with S and with C (either form)."""
     z1z = fzf - fzr
     omega_dot = -z1z / d
@@ -75,7 +76,7 @@ def _sine_terms(lever, d, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
             0.5 * (vzr - vzf) / d)
 
 
-def _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
+def cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
     """Return C = ζ2z − k ζ1x, var C and cov(S, C)."""
     c = 0.5 * (fzf + fzr) - lever * (fxf - fxr)
     var_c = 0.25 * (vzf + vzr) + lever * lever * (vxf + vxr)
@@ -83,7 +84,7 @@ def _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
     return c, var_c, cov
 
 
-def _cosine_gyro(lever, distance, fzf, fzr, vzf, vzr, omega, var_omega):
+def cosine_gyro(lever, distance, fzf, fzr, vzf, vzr, omega, var_omega):
     """Return C = ζ2z + l ω², var C and cov(S, C)."""
     c = 0.5 * (fzf + fzr) + distance * omega * omega
     gain = 2.0 * distance * omega
@@ -201,13 +202,13 @@ class ClosedFormEstimator:
             omega = var_omega = math.nan
             gyro_ok = False
         lever = self._lever
-        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
+        omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = sine_terms(
             lever, self._baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
         if gyro_ok and self._gyro_centripetal:
-            c, var_c, cov = _cosine_gyro(lever, self._distance, fzf, fzr, vzf, vzr,
-                                         omega, var_omega)
+            c, var_c, cov = cosine_gyro(lever, self._distance, fzf, fzr, vzf, vzr,
+                                        omega, var_omega)
         else:
-            c, var_c, cov = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
+            c, var_c, cov = cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
         return self._finish(
             float(t), omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
             cov_s_omega_dot, cov_c_omega_dot,
@@ -242,11 +243,11 @@ class ClosedFormEstimator:
             gyro_ok = gyro_valid & np.isfinite(omega)
             var_omega = np.broadcast_to(np.asarray(gyro_variance, dtype=float), (n,))
             var_omega = np.where(var_omega >= 0.0, var_omega, math.nan)
-            omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = _sine_terms(
+            omega_dot, var_omega_dot, s, var_s, cov_s_omega_dot, cov_c_omega_dot = sine_terms(
                 lever, self._baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
-            cosine = _cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
+            cosine = cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
             if self._gyro_centripetal:
-                cosine = [np.where(gyro_ok, g, a) for g, a in zip(_cosine_gyro(
+                cosine = [np.where(gyro_ok, g, a) for g, a in zip(cosine_gyro(
                     lever, self._distance, fzf, fzr, vzf, vzr, omega, var_omega), cosine)]
             c, var_c, cov = cosine
             bad_accel = ~np.isfinite(fxf + fyf + fzf + fxr + fyr + fzr)
