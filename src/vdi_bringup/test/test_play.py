@@ -37,7 +37,12 @@ def write_bag(path, seconds, start_ns=5 * 10**9):
 
 
 class Listener:
-    """Subscribers in this process on the test's domain: (arrival time, message) per topic."""
+    """
+    Subscribers in this process on the test's domain: (arrival time, message) per topic.
+
+    `published` has each message's source timestamp (s, the publisher's clock at publish):
+    the player's own timing, without this process's scheduling.
+    """
 
     def __init__(self, domain, topics, depth=10000, answer=None, delay=0.0):
         """Subscribe; with answer, republish each header stamp there after delay s of work."""
@@ -45,6 +50,7 @@ class Listener:
         rclpy.init(context=self.context, domain_id=domain)
         self.node = Node('play_listener', context=self.context)
         self.received = {topic: [] for topic in topics}
+        self.published = {topic: [] for topic in topics}
         self._answer = None if answer is None else self.node.create_publisher(Imu, answer, 100)
         self._delay = delay
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
@@ -52,14 +58,15 @@ class Listener:
             message_type = Clock if topic == '/clock' else Imu
             self.node.create_subscription(
                 message_type, topic,
-                lambda message, topic=topic: self._on_message(topic, message), qos)
+                lambda message, info, topic=topic: self._on_message(topic, message, info), qos)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on_message(self, topic, message):
+    def _on_message(self, topic, message, info):
         self.received[topic].append((time.monotonic(), message))
+        self.published[topic].append(info['source_timestamp'] * 1e-9)
         if self._answer is not None:
             time.sleep(self._delay)
             self._answer.publish(Imu(header=message.header))
@@ -107,11 +114,12 @@ def test_rate_one_keeps_the_recorded_timing(processes, listener, tmp_path):
     player = processes([tool('play'), str(tmp_path / 'bag')], 'play')
     assert player.wait(timeout=60) == 0, player.output
     assert heard.wait_for(TOPICS[0], 100, 5.0), player.output
-    arrivals = [t for t, _ in heard.received[TOPICS[0]]]
+    published = heard.published[TOPICS[0]]
     assert indices(heard.received[TOPICS[0]]) == list(range(100))
     # Message k is due k / rate after the first: a timer that ignored the recording (all at
-    # once, or one period per message of both topics) is off by 0.5 s or more.
-    lateness = [arrival - arrivals[0] - k / RATE_HZ for k, arrival in enumerate(arrivals)]
+    # once, or one period per message of both topics) is off by 0.5 s or more. Judged by when
+    # play published (the source timestamps), not by when this busy process got to it.
+    lateness = [sent - published[0] - k / RATE_HZ for k, sent in enumerate(published)]
     assert max(abs(x) for x in lateness) < 0.05, lateness
     assert '/vdi/imu/front: 100' in player.output and '/vdi/gyro: 100' in player.output
 
