@@ -193,9 +193,11 @@ def readings(t, kin, rate, bias, seed):
             r.accel_variance, r.gyro_variance)
 
 
-def tilt_quaternion(beta):
-    """Return the quaternion of a pitch β about y (ahrs order w, x, y, z)."""
-    return np.array([math.cos(0.5 * beta), 0.0, math.sin(0.5 * beta), 0.0])
+def tilt_quaternion(roll, pitch):
+    """Return the quaternion of REP-103 roll then pitch, no yaw (ahrs order w, x, y, z)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    return np.array([cr * cp, sr * cp, cr * sp, -sr * sp])
 
 
 def quaternion_pitch(q):
@@ -203,9 +205,32 @@ def quaternion_pitch(q):
     return np.arcsin(np.clip(2.0 * (q[:, 0] * q[:, 2] - q[:, 3] * q[:, 1]), -1.0, 1.0))
 
 
+def quaternion_roll(q):
+    """Return the REP-103 roll of quaternions (N, 4): atan2(2 (w x + y z), 1 − 2 (x² + y²))."""
+    return np.arctan2(2.0 * (q[:, 0] * q[:, 1] + q[:, 2] * q[:, 3]),
+                      1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+
+
+def complementary(dt, rate, tilt, tau=1.0):
+    """Return a complementary filter of one angle: the gyro rate integrated, tilt below 1/τ."""
+    a = tau / (tau + dt)
+    drive = a * rate * dt + (1.0 - a) * tilt
+    return signal.lfilter([1.0], [1.0, -a], drive, zi=[a * tilt[0]])[0]
+
+
+def ahrs_quaternions(cls, dt, gyro, accel, q0):
+    """Return the (N, 4) quaternions of an `ahrs` 6-axis filter class from q0, default gains."""
+    f = cls(frequency=1.0 / dt)
+    q = np.empty((len(gyro), 4))
+    q[0] = q0
+    for k in range(1, len(gyro)):
+        # noisy gyro: ahrs skips the update on an exactly zero rate vector
+        q[k] = f.updateIMU(q[k - 1], gyr=gyro[k], acc=accel[k])
+    return q
+
+
 def run_peers(dt, point, gyro, accel_variance, gyro_variance):
     """Return {name: β estimate} of the single-IMU peers and their costs in µs/sample."""
-    n = len(point)
     out, cost = {}, {}
     rate = gyro[:, 1]
     start = time.perf_counter()
@@ -216,24 +241,17 @@ def run_peers(dt, point, gyro, accel_variance, gyro_variance):
     out['gyro_int'] = tilt[0] + np.concatenate(([0.0], np.cumsum(rate[1:] * dt)))
     cost['gyro_int'] = time.perf_counter() - start
     start = time.perf_counter()
-    a = 1.0 / (1.0 + dt)  # complementary filter, τ = 1 s
-    drive = a * rate * dt + (1.0 - a) * tilt
-    out['complementary'], _ = signal.lfilter([1.0], [1.0, -a], drive, zi=[a * tilt[0]])
+    out['complementary'] = complementary(dt, rate, tilt)
     cost['complementary'] = time.perf_counter() - start
     start = time.perf_counter()
     out['kf_2state'] = kf_2state(dt, tilt, rate, accel_variance, gyro_variance)
     cost['kf_2state'] = time.perf_counter() - start
     for name, cls in (('madgwick', Madgwick), ('mahony', Mahony)):
         start = time.perf_counter()
-        f = cls(frequency=1.0 / dt)
-        q = np.empty((n, 4))
-        q[0] = tilt_quaternion(tilt[0])
-        for k in range(1, n):
-            # noisy gyro: ahrs skips the update on an exactly zero rate vector
-            q[k] = f.updateIMU(q[k - 1], gyr=gyro[k], acc=point[k])
-        out[name] = quaternion_pitch(q)
+        out[name] = quaternion_pitch(ahrs_quaternions(cls, dt, gyro, point,
+                                                      tilt_quaternion(0.0, tilt[0])))
         cost[name] = time.perf_counter() - start
-    return out, {name: 1e6 * c / n for name, c in cost.items()}
+    return out, {name: 1e6 * c / len(point) for name, c in cost.items()}
 
 
 def kf_2state(dt, tilt, rate, accel_variance, gyro_variance, bias_walk=1e-8):
