@@ -1,17 +1,24 @@
 """
-Load benchmark of the ROS pipeline: sim -> estimator -> controller, three processes.
+Load benchmark of the ROS pipeline sim -> estimator -> controller, in each node layout.
 
-Per sample rate it runs the three nodes in real time for a while and reports the sample sets
-published, the inclinations (as a best-effort reader sees them) and efforts produced for them,
-drops (sets no effort answered), the latency from the sample stamp to the effort's reception by
-a monitor process (an upper bound of the controller's publish latency), and the CPU of each node
-and of the monitor. Then it runs the loop in lockstep as fast as it goes and reports sim time /
-wall time. Prints figures; asserts nothing.
+Layouts: `separate`, the three vdi nodes in three processes; `composed`, the three in one
+process on one executor (vdi_bringup's `container`, given the spec `bringup --composed` writes);
+and `bare`, the same three-process shape in bare rclpy (bench/bare_pipeline.py): the floor a vdi
+layout can approach. Per layout and sample rate it runs the pipeline in real time for a while and
+reports the sample sets published, the inclinations (as a best-effort reader sees them) and
+efforts produced for them, drops (sets no effort answered), the latency from the sample stamp to
+the effort's reception by a monitor process (an upper bound of the controller's publish
+latency), the CPU of each process and of the monitor, and each process's executor waits per
+sample set (bench/wait_count.py). Then it runs each vdi layout's loop in lockstep as fast as it
+goes and reports sim time / wall time. Prints figures; asserts nothing.
 
+The ROS domain is ROS_DOMAIN_ID's if set (`vdi exec` sets one), else a random one in 150-230.
 Run inside the environment: ./vdi exec python bench/load_bench.py --help
 """
 
 import argparse
+import json
+import math
 import os
 import pathlib
 import random
@@ -26,15 +33,18 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from vdi_common.testing import cpu_seconds, node_command, stop_process
+from vdi_common.testing import cpu_seconds, executable_path, node_command, stop_process
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
+from wait_count import read_count
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-CONFIG = ROOT / 'config' / 'vdi.yaml'
+BENCH = pathlib.Path(__file__).resolve().parent
+CONFIG = BENCH.parent / 'config' / 'vdi.yaml'
 NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
          ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
          ('vdi_controller', 'controller_node', 'vdi_controller')]
+LAYOUTS = ('separate', 'composed', 'bare')
 POLL_S = 0.005
+START_TIMEOUT = 30.0   # s for the first sample to appear
 
 
 def stamp_ns(raw):
@@ -93,15 +103,58 @@ class Monitor(Node):
         self.effort_latency[stamp] = info['received_timestamp'] - stamp
 
 
-def start_nodes(env, overrides, log_dir, run):
-    processes = []
-    for package, executable, name in NODES:
-        args = node_command(package, executable, name, [CONFIG], overrides.get(executable),
-                            directory=log_dir)
-        log = open(pathlib.Path(log_dir, f'{run}-{executable}.log'), 'w')
-        processes.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                          start_new_session=True))
-    return processes
+class Pipeline:
+    """The processes of one layout, each started under bench/wait_count.py, stopped by PID."""
+
+    def __init__(self, layout, env, overrides, log_dir, run):
+        self.log_dir = pathlib.Path(log_dir)
+        self.run = f'{layout}-{run}'
+        commands = {}
+        if layout == 'bare':
+            rate_hz = overrides['sim_node']['rate_hz']
+            for role, extra in (('sim', [f'{rate_hz:g}']), ('estimator', []), ('controller', [])):
+                commands[role] = [str(BENCH / 'bare_pipeline.py'), role] + extra
+        else:
+            node_commands = {executable: node_command(package, executable, name, [CONFIG],
+                                                      overrides.get(executable),
+                                                      directory=log_dir)
+                             for package, executable, name in NODES}
+            if layout == 'separate':
+                commands = {executable.split('_')[0]: command
+                            for executable, command in node_commands.items()}
+            else:
+                # The spec `bringup --composed` writes: each node's ROS arguments as its own
+                # process would get them.
+                spec = [{'package': package, 'executable': executable, 'name': name,
+                         'arguments': node_commands[executable][1:]}
+                        for package, executable, name in NODES]
+                spec_path = self.log_dir / f'{self.run}-composed.json'
+                spec_path.write_text(json.dumps(spec, indent=2))
+                commands['container'] = [str(executable_path('vdi_bringup', 'container')),
+                                         str(spec_path)]
+        self.names = list(commands)
+        self.count_paths = [self.log_dir / f'{self.run}-{name}.waits' for name in self.names]
+        self.processes, self._logs = [], []
+        for name, count_path in zip(self.names, self.count_paths):
+            self._logs.append(open(self.log_dir / f'{self.run}-{name}.log', 'w'))
+            self.processes.append(subprocess.Popen(
+                [sys.executable, str(BENCH / 'wait_count.py'), str(count_path)]
+                + commands[name], env=env, stdout=self._logs[-1], stderr=subprocess.STDOUT,
+                start_new_session=True))
+
+    def cpu_seconds(self):
+        return [cpu_seconds(p.pid) for p in self.processes]
+
+    def waits(self):
+        return [read_count(path) for path in self.count_paths]
+
+    def alive(self):
+        return [p.poll() is None for p in self.processes]
+
+    def stop(self):
+        for process, log in zip(self.processes, self._logs):
+            stop_process(process)
+            log.close()
 
 
 def percentile(values, fraction):
@@ -109,35 +162,39 @@ def percentile(values, fraction):
     return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
 
 
-def run_rate(rate_hz, duration, warmup, env, log_dir):
-    """Run the real-time pipeline at rate_hz; return a dict of figures."""
+def run_rate(layout, rate_hz, duration, warmup, env, log_dir):
+    """Run the real-time pipeline of layout at rate_hz; return a dict of figures."""
     overrides = {'sim_node': {'rate_hz': float(rate_hz), 'real_time_factor': 1.0,
                               'lockstep': False, 'publish_clock': False}}
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
     monitor = Monitor(context)
-    processes = start_nodes(env, overrides, log_dir, f'{rate_hz:g}hz')
+    pipeline = Pipeline(layout, env, overrides, log_dir, f'{rate_hz:g}hz')
     try:
+        # The warm-up starts with the first sample: the nodes start in a few seconds, unevenly.
+        monitor.poll_for(START_TIMEOUT, until=lambda: monitor.truth)
         monitor.poll_for(warmup)
         monitor.truth.clear()
         monitor.inclination.clear()
-        cpu_start = [cpu_seconds(p.pid) for p in processes] + [time.process_time()]
+        waits_start = pipeline.waits()
+        cpu_start = pipeline.cpu_seconds() + [time.process_time()]
         wall_start = time.monotonic()
         monitor.poll_for(duration)
         wall = time.monotonic() - wall_start
-        cpu_end = [cpu_seconds(p.pid) for p in processes] + [time.process_time()]
+        cpu_end = pipeline.cpu_seconds() + [time.process_time()]
+        waits = [end - start for start, end in zip(waits_start, pipeline.waits())]
         cpu = [(end - start) / wall for start, end in zip(cpu_start, cpu_end)]
-        alive = [p.poll() is None for p in processes]
+        alive = pipeline.alive()
         # The samples of the window are judged; answers to its last ones may still arrive.
         window = set(monitor.truth)
         monitor.poll_for(0.5)
     finally:
-        for process in processes:
-            stop_process(process)
+        pipeline.stop()
         monitor.destroy_node()
         context.try_shutdown()
+    figures = {'layout': layout, 'rate': rate_hz, 'names': pipeline.names, 'alive': alive}
     if not window:
-        return {'rate': rate_hz, 'sets': 0, 'alive': alive}
+        return dict(figures, sets=0)
     # The sim stamps sample k at epoch + k / rate: the sample indices between the first and the
     # last stamp seen are every set it published in the window.
     first, last = min(window), max(window)
@@ -148,18 +205,18 @@ def run_rate(rate_hz, duration, warmup, env, log_dir):
         return {round((s - first) / period_ns) for s in stamps if first <= s <= last}
     latencies = [latency / 1e6 for s, latency in monitor.effort_latency.items()
                  if first <= s <= last]
-    return {
-        'rate': rate_hz, 'sets': sets, 'expected': round(rate_hz * wall),
-        'truth_missed': sets - len(index(window)),
-        'inclinations': len(index(monitor.inclination)), 'efforts': len(latencies),
-        'drops': sets - len(latencies), 'p50': percentile(latencies, 0.5),
-        'p99': percentile(latencies, 0.99), 'max': max(latencies),
-        'mean': statistics.fmean(latencies), 'cpu': cpu, 'alive': alive,
-    }
+    spread = latencies or [math.nan]   # no effort at all: the row still prints
+    return dict(
+        figures, sets=sets, expected=round(rate_hz * wall),
+        truth_missed=sets - len(index(window)),
+        inclinations=len(index(monitor.inclination)), efforts=len(latencies),
+        drops=sets - len(latencies), p50=percentile(spread, 0.5),
+        p99=percentile(spread, 0.99), max=max(spread), mean=statistics.fmean(spread), cpu=cpu,
+        waits_per_set=[count / sets for count in waits])
 
 
-def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
-    """Run the lockstep loop as fast as it goes; return (steps, wall seconds)."""
+def run_lockstep(layout, sim_seconds, env, log_dir, rate_hz=100.0):
+    """Run the lockstep loop of a vdi layout as fast as it goes; return (steps, wall seconds)."""
     overrides = {
         'sim_node': {'rate_hz': rate_hz, 'real_time_factor': 0.0, 'lockstep': True,
                      'publish_clock': True},
@@ -169,18 +226,30 @@ def run_lockstep(sim_seconds, env, log_dir, rate_hz=100.0):
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
     monitor = Monitor(context)
-    processes = start_nodes(env, overrides, log_dir, 'lockstep')
+    pipeline = Pipeline(layout, env, overrides, log_dir, 'lockstep')
     try:
-        monitor.poll_for(30.0, until=lambda: monitor.truth)
+        monitor.poll_for(START_TIMEOUT, until=lambda: monitor.truth)
         start_count, start = len(monitor.truth), time.monotonic()
         target = start_count + int(sim_seconds * rate_hz)
         monitor.poll_for(10 * sim_seconds, until=lambda: len(monitor.truth) >= target)
         return len(monitor.truth) - start_count, time.monotonic() - start
     finally:
-        for process in processes:
-            stop_process(process)
+        pipeline.stop()
         monitor.destroy_node()
         context.try_shutdown()
+
+
+def table_row(r):
+    """Return the markdown row of a run_rate result."""
+    head = f'| {r["layout"]} | {r["rate"]:g} |'
+    processes = ' / '.join(r['names'])
+    if not r['sets']:
+        return f'{head} 0 |' + ' - |' * 10 + f' {processes} alive: {r["alive"]} |'
+    cpu = ' / '.join(f'{100 * c:.0f}%' for c in r['cpu'])
+    waits = ' / '.join(f'{w:.1f}' for w in r['waits_per_set'])
+    return (f'{head} {r["sets"]} | {r["expected"]} | {r["inclinations"]} | {r["efforts"]} | '
+            f'{r["drops"]} | {r["p50"]:.2f} | {r["p99"]:.2f} | {r["max"]:.2f} | '
+            f'{processes} / monitor | {cpu} | {waits} | {r["truth_missed"]} |')
 
 
 def main(argv=None):
@@ -190,30 +259,32 @@ def main(argv=None):
                         help='sample rates in Hz (default: 100 500 1000; none: skip)')
     parser.add_argument('--duration', type=float, default=60.0,
                         help='measured seconds per rate (default: 60)')
-    parser.add_argument('--warmup', type=float, default=3.0, help='seconds before measuring')
+    parser.add_argument('--warmup', type=float, default=3.0, help='seconds from the first sample to the measurement (default: 3)')
     parser.add_argument('--lockstep-seconds', type=float, default=20.0,
-                        help='sim seconds of the lockstep run, 0 to skip (default: 20)')
+                        help='sim seconds of each lockstep run, 0 to skip (default: 20)')
+    parser.add_argument('--layout', choices=('separate', 'composed', 'both'), default='both',
+                        help='the vdi node layouts to run (default: both)')
+    parser.add_argument('--no-bare', action='store_true',
+                        help='skip the bare-rclpy reference pipeline')
     args = parser.parse_args(argv)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(random.randint(150, 230)))
+    layouts = ['separate', 'composed'] if args.layout == 'both' else [args.layout]
+    domain = os.environ.get('ROS_DOMAIN_ID') or str(random.randint(150, 230))
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=domain)
     log_dir = tempfile.mkdtemp(prefix='vdi-load-')
     print(f'domain {env["ROS_DOMAIN_ID"]}, node logs in {log_dir}')
-    print('| rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | p99 ms | '
-          'max ms | CPU sim / est / ctl / monitor | truth missed by the monitor |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
-    for rate in args.rates:
-        r = run_rate(rate, args.duration, args.warmup, env, log_dir)
-        if not r['sets']:
-            print(f'| {rate:g} | 0 | - | - | - | - | - | - | - | - | nodes alive: {r["alive"]} |')
-            continue
-        cpu = ' / '.join(f'{100 * c:.0f}%' for c in r['cpu'])
-        print(f'| {rate:g} | {r["sets"]} | {r["expected"]} | {r["inclinations"]} | '
-              f'{r["efforts"]} | {r["drops"]} | {r["p50"]:.2f} | {r["p99"]:.2f} | '
-              f'{r["max"]:.2f} | {cpu} | {r["truth_missed"]} |', flush=True)
+    print('| layout | rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | '
+          'p99 ms | max ms | processes | CPU | waits per set | truth missed by the monitor |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
+    for layout in layouts + ([] if args.no_bare else ['bare']):
+        for rate in args.rates:
+            print(table_row(run_rate(layout, rate, args.duration, args.warmup, env, log_dir)),
+                  flush=True)
     if args.lockstep_seconds > 0:
-        steps, wall = run_lockstep(args.lockstep_seconds, env, log_dir)
-        print(f'lockstep at 100 Hz: {steps} steps in {wall:.2f} s wall = {steps / wall:.0f} '
-              f'steps/s = {steps / 100.0 / wall:.1f}x real time')
+        for layout in layouts:
+            steps, wall = run_lockstep(layout, args.lockstep_seconds, env, log_dir)
+            print(f'lockstep at 100 Hz, {layout}: {steps} steps in {wall:.2f} s wall = '
+                  f'{steps / wall:.0f} steps/s = {steps / 100.0 / wall:.1f}x real time',
+                  flush=True)
     return 0
 
 
