@@ -259,7 +259,8 @@ def main(argv=None):
                         help='sample rates in Hz (default: 100 500 1000; none: skip)')
     parser.add_argument('--duration', type=float, default=60.0,
                         help='measured seconds per rate (default: 60)')
-    parser.add_argument('--warmup', type=float, default=3.0, help='seconds from the first sample to the measurement (default: 3)')
+    parser.add_argument('--warmup', type=float, default=3.0,
+                        help='seconds from the first sample to the measurement (default: 3)')
     parser.add_argument('--lockstep-seconds', type=float, default=20.0,
                         help='sim seconds of each lockstep run, 0 to skip (default: 20)')
     parser.add_argument('--layout', choices=('separate', 'composed', 'both'), default='both',
