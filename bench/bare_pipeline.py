@@ -5,13 +5,13 @@ usage: python bench/bare_pipeline.py sim|estimator|controller [RATE_HZ]
 
 The shape and topics of the vdi nodes, without their work: `sim` publishes, every 1/RATE_HZ s
 (steady-clock timer), three sensor_msgs/Imu (imu/front, imu/rear, gyro) and a truth stamped on
-the grid epoch + k / RATE_HZ (k of the wall clock: a tick the timer skips is a set missing from
-the grid), and reads the efforts; like the vdi sim it starts once every sensor topic has a
-reader and the effort a writer; `estimator` takes the three Imu (raw) and
-publishes one Inclination when a set is complete, and reads the efforts; `controller` answers
-each Inclination with an EffortCommand of its stamp. Same QoS as the vdi nodes, one
-SingleThreadedExecutor per process (vdi_common.node_main), namespace /vdi. What a vdi layout
-costs above these is the nodes' own work.
+the grid epoch + k / RATE_HZ of the wall clock (a late tick catches up like the vdi sim's), and
+reads the efforts; like the vdi sim it starts once every sensor topic has a reader and the
+effort a writer. `estimator` takes the three Imu (raw) and publishes one Inclination when a set
+is complete, and reads the efforts; `controller` answers each Inclination with an
+EffortCommand of its stamp. Same QoS as the vdi nodes, one SingleThreadedExecutor per process
+(vdi_common.node_main), namespace /vdi. What a vdi layout costs above these is the nodes' own
+work.
 """
 
 from functools import partial
@@ -26,6 +26,7 @@ from vdi_common.node_main import run_node
 from vdi_common.qos import quiet_publisher, quiet_subscription, sensor_data_qos
 from vdi_common.stamps import set_nanoseconds
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
+from vdi_sim.timing import CATCH_UP_SAMPLES
 
 SENSOR_TOPICS = ('imu/front', 'imu/rear', 'gyro')
 DEPTH = 1000   # the estimator's queue_depth and the controller's input depth
@@ -59,8 +60,13 @@ class BareSim(Node):
             self.create_timer(1.0 / self._rate_hz, self._on_tick, clock=self._steady)
 
     def _on_tick(self):
-        self._sample = max(self._sample + 1, (time.time_ns() - self._epoch_ns) // self._period_ns)
-        stamp_ns = self._epoch_ns + self._sample * self._period_ns
+        # Like the vdi sim, a late tick publishes the sets it missed, up to CATCH_UP_SAMPLES.
+        due = (time.time_ns() - self._epoch_ns) // self._period_ns
+        for sample in range(max(self._sample + 1, due - CATCH_UP_SAMPLES + 1), due + 1):
+            self._publish(self._epoch_ns + sample * self._period_ns)
+        self._sample = max(self._sample, due)
+
+    def _publish(self, stamp_ns):
         set_nanoseconds(self._imu.header.stamp, stamp_ns)
         set_nanoseconds(self._truth.header.stamp, stamp_ns)
         for publisher in self._sensor_publishers:
