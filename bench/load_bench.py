@@ -42,7 +42,6 @@ CONFIG = BENCH.parent / 'config' / 'vdi.yaml'
 NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
          ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
          ('vdi_controller', 'controller_node', 'vdi_controller')]
-LAYOUTS = ('separate', 'composed', 'bare')
 POLL_S = 0.005
 START_TIMEOUT = 30.0   # s for the first sample to appear
 
@@ -206,11 +205,13 @@ def run_rate(layout, rate_hz, duration, warmup, env, log_dir):
     latencies = [latency / 1e6 for s, latency in monitor.effort_latency.items()
                  if first <= s <= last]
     spread = latencies or [math.nan]   # no effort at all: the row still prints
+    # By grid index: a sim that restarts its schedule after a stall stamps off the grid.
+    answered = index(monitor.effort_latency)
     return dict(
         figures, sets=sets, expected=round(rate_hz * wall),
         truth_missed=sets - len(index(window)),
-        inclinations=len(index(monitor.inclination)), efforts=len(latencies),
-        drops=sets - len(latencies), p50=percentile(spread, 0.5),
+        inclinations=len(index(monitor.inclination)), efforts=len(answered),
+        drops=sets - len(answered), p50=percentile(spread, 0.5),
         p99=percentile(spread, 0.99), max=max(spread), mean=statistics.fmean(spread), cpu=cpu,
         waits_per_set=[count / sets for count in waits])
 
