@@ -10,9 +10,9 @@ Statuses (vdi_msgs/ControllerState):
 * ACTIVE: the effort answers the inclination with the same stamp.
 * HOLD: effort 0 while `enabled` is false, before the first usable inclination, and after a
   mode switch or controller/reset until the next one.
-* STALE_INPUT: no usable inclination for input_timeout s of node time (a timer of that period,
-  restarted by each usable inclination, so no wake-up while they come; it follows /clock with
-  use_sim_time): effort 0 at once, stamped now.
+* STALE_INPUT: no usable inclination for input_timeout s of node time (a timer that re-arms
+  itself for the moment the newest one gets that old, so it wakes the node about once per
+  input_timeout; it follows /clock with use_sim_time): effort 0 at once, stamped now.
 * FALLEN: |theta| (torque mode) or |beta| (acceleration mode) beyond max_inclination: effort 0
   on every inclination, latched until controller/reset.
 INVALID inclinations are never acted on: the effort last sent stays, and is sent again stamped
@@ -191,7 +191,6 @@ class ControllerNode(Node):
 
     def _input_received(self):
         self._last_input_ns = self._clock.now().nanoseconds
-        self._watchdog.reset()
         if self._input_lost:
             self._input_lost = False
             self.get_logger().info('inclination received')
@@ -205,7 +204,13 @@ class ControllerNode(Node):
             # The clock jumped back (a simulation restarted): measure from now on.
             self._last_input_ns = now.nanoseconds
             return
-        if now.nanoseconds - self._last_input_ns < self._table.values['input_timeout'] * 1e9:
+        timeout_ns = round(self._table.values['input_timeout'] * 1e9)
+        age_ns = now.nanoseconds - self._last_input_ns
+        # Re-armed here, not per inclination (a timer reset wakes the executor: one wait more
+        # per set): next when the newest inclination gets input_timeout old.
+        self._watchdog.timer_period_ns = timeout_ns - age_ns if age_ns < timeout_ns else timeout_ns
+        self._watchdog.reset()
+        if age_ns < timeout_ns:
             return
         self._input_lost = True
         self._activity.count('stale_events')
@@ -378,7 +383,7 @@ class ControllerNode(Node):
         if self._watchdog is not None:
             self.destroy_timer(self._watchdog)
         self._watchdog = self.create_timer(self._table.values['input_timeout'],
-                                           self._check_input)
+                                           self._check_input)   # re-armed by _check_input
 
     def _configure_forward_publisher(self):
         if self._forward_publisher is not None:
