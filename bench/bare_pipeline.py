@@ -1,7 +1,7 @@
 """
 The sim -> estimator -> controller pipeline in bare rclpy: load_bench's reference floor.
 
-usage: python bench/bare_pipeline.py sim|estimator|controller [RATE_HZ]
+usage: python bench/bare_pipeline.py sim RATE_HZ | estimator | controller | composed RATE_HZ
 
 The shape and topics of the vdi nodes, without their work: `sim` publishes, every 1/RATE_HZ s
 (steady-clock timer), three sensor_msgs/Imu (imu/front, imu/rear, gyro) and a truth stamped on
@@ -9,7 +9,8 @@ the grid epoch + k / RATE_HZ of the wall clock (a late tick catches up like the 
 reads the efforts; like the vdi sim it starts once every sensor topic has a reader and the
 effort a writer. `estimator` takes the three Imu (raw) and publishes one Inclination when a set
 is complete, and reads the efforts; `controller` answers each Inclination with an
-EffortCommand of its stamp. Same QoS as the vdi nodes, one SingleThreadedExecutor per process
+EffortCommand of its stamp. `composed` runs the three in one process, the composed layout's
+reference. Same QoS as the vdi nodes, one SingleThreadedExecutor per process
 (vdi_common.node_main), namespace /vdi. What a vdi layout costs above these is the nodes' own
 work.
 """
@@ -22,7 +23,7 @@ from load_bench import stamp_ns
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
-from vdi_common.node_main import run_node
+from vdi_common.node_main import run_node, run_nodes
 from vdi_common.qos import quiet_publisher, quiet_subscription, sensor_data_qos
 from vdi_common.stamps import set_nanoseconds
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
@@ -122,6 +123,9 @@ def main(argv=None):
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ['sim'] and len(args) == 2:
         return run_node(partial(BareSim, float(args[1])), args=[])
+    if args[:1] == ['composed'] and len(args) == 2:
+        return run_nodes([partial(BareSim, float(args[1])), BareEstimator, BareController],
+                         args=[])
     if args in (['estimator'], ['controller']):
         return run_node(BareEstimator if args[0] == 'estimator' else BareController, args=[])
     print(__doc__.strip())

@@ -1,16 +1,17 @@
 """
 Load benchmark of the ROS pipeline sim -> estimator -> controller, in each node layout.
 
-Layouts: `separate`, the three vdi nodes in three processes; `composed`, the three in one
-process on one executor (vdi_bringup's `container`, given the spec `bringup --composed` writes);
-and `bare`, the same three-process shape in bare rclpy (bench/bare_pipeline.py): the floor a vdi
-layout can approach. Per layout and sample rate it runs the pipeline in real time for a while and
-reports the sample sets published, the inclinations (as a best-effort reader sees them) and
-efforts produced for them, drops (sets no effort answered), the latency from the sample stamp to
-the effort's reception by a monitor process (an upper bound of the controller's publish
-latency), the CPU of each process and of the monitor, and each process's executor waits per
-sample set (bench/wait_count.py). Then it runs each vdi layout's loop in lockstep as fast as it
-goes and reports sim time / wall time. Prints figures; asserts nothing.
+Layouts: `separate`, the three vdi nodes in three processes; `composed`, the three in one process
+on one executor (vdi_bringup's `container`, given the spec `bringup --composed` writes); and
+`bare` / `bare composed`, the same shapes (three processes, one) in bare rclpy
+(bench/bare_pipeline.py): the floor each vdi layout can approach. Per layout and sample rate it
+runs the pipeline in real time for a while and reports the sample sets published, the inclinations
+(as a best-effort reader sees them) and efforts produced for them, drops (sets no effort
+answered), the latency from the sample stamp to the effort's reception by a monitor process (an
+upper bound of the controller's publish latency), the CPU of each process and of the monitor, and
+each process's executor waits per sample set (bench/wait_count.py). Then it runs each vdi layout's
+loop in lockstep as fast as it goes and reports sim time / wall time. Prints figures; asserts
+nothing.
 
 The ROS domain is ROS_DOMAIN_ID's if set (`vdi exec` sets one), else a random one in 150-230.
 Run inside the environment: ./vdi exec python bench/load_bench.py --help
@@ -43,6 +44,8 @@ NODES = [('vdi_sim', 'sim_node', 'vdi_sim'),
          ('vdi_estimator', 'estimator_node', 'vdi_estimator'),
          ('vdi_controller', 'controller_node', 'vdi_controller')]
 POLL_S = 0.005
+# The bare-rclpy reference of each vdi layout: three processes, or one.
+BARE = {'separate': 'bare', 'composed': 'bare composed'}
 START_TIMEOUT = 30.0   # s for the first sample to appear
 
 
@@ -109,9 +112,11 @@ class Pipeline:
         self.log_dir = pathlib.Path(log_dir)
         self.run = f'{layout}-{run}'
         commands = {}
-        if layout == 'bare':
-            rate_hz = overrides['sim_node']['rate_hz']
-            for role, extra in (('sim', [f'{rate_hz:g}']), ('estimator', []), ('controller', [])):
+        if layout.startswith('bare'):
+            rate_hz = f"{overrides['sim_node']['rate_hz']:g}"
+            roles = ((('composed', [rate_hz]),) if layout == BARE['composed'] else
+                     (('sim', [rate_hz]), ('estimator', []), ('controller', [])))
+            for role, extra in roles:
                 commands[role] = [str(BENCH / 'bare_pipeline.py'), role] + extra
         else:
             node_commands = {executable: node_command(package, executable, name, [CONFIG],
@@ -267,7 +272,7 @@ def main(argv=None):
     parser.add_argument('--layout', choices=('separate', 'composed', 'both'), default='both',
                         help='the vdi node layouts to run (default: both)')
     parser.add_argument('--no-bare', action='store_true',
-                        help='skip the bare-rclpy reference pipeline')
+                        help='skip the bare-rclpy reference pipelines')
     args = parser.parse_args(argv)
     layouts = ['separate', 'composed'] if args.layout == 'both' else [args.layout]
     domain = os.environ.get('ROS_DOMAIN_ID') or str(random.randint(150, 230))
@@ -277,7 +282,8 @@ def main(argv=None):
     print('| layout | rate Hz | sets | expected | inclinations | efforts | drops | p50 ms | '
           'p99 ms | max ms | processes | CPU | waits per set | truth missed by the monitor |')
     print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
-    for layout in layouts + ([] if args.no_bare else ['bare']):
+    references = [] if args.no_bare else [BARE[layout] for layout in layouts]
+    for layout in layouts + references:
         for rate in args.rates:
             print(table_row(run_rate(layout, rate, args.duration, args.warmup, env, log_dir)),
                   flush=True)
