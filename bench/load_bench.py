@@ -18,7 +18,6 @@ Run inside the environment: ./vdi exec python bench/load_bench.py --help
 """
 
 import argparse
-import json
 import math
 import os
 import pathlib
@@ -34,6 +33,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from vdi_bringup.container import write_spec
 from vdi_common.testing import cpu_seconds, executable_path, node_command, stop_process
 from vdi_msgs.msg import EffortCommand, Inclination, PendulumState
 from wait_count import read_count
@@ -127,13 +127,9 @@ class Pipeline:
                 commands = {executable.split('_')[0]: command
                             for executable, command in node_commands.items()}
             else:
-                # The spec `bringup --composed` writes: each node's ROS arguments as its own
-                # process would get them.
-                spec = [{'package': package, 'executable': executable, 'name': name,
-                         'arguments': node_commands[executable][1:]}
-                        for package, executable, name in NODES]
+                # The spec `bringup --composed` writes.
                 spec_path = self.log_dir / f'{self.run}-composed.json'
-                spec_path.write_text(json.dumps(spec, indent=2))
+                write_spec(spec_path, [(*node, node_commands[node[1]]) for node in NODES])
                 commands['container'] = [str(executable_path('vdi_bringup', 'container')),
                                          str(spec_path)]
         self.names = list(commands)

@@ -6,7 +6,6 @@ thread: it records topics, publishes, calls services and sets parameters (ros2cl
 installed here, so the tests do what `ros2 topic`, `ros2 service` and `ros2 param` would).
 """
 
-import json
 import pathlib
 import threading
 import time
@@ -18,6 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from vdi_bringup.container import write_spec
 from vdi_common import testing
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -56,10 +56,7 @@ def start_suite(processes, parameters=None, namespace='/vdi', roles=('sim', 'est
     if layout == 'separate':
         return {role: processes(command, f'{role}{suffix}') for role, command in commands.items()}
     spec = processes.directory / f'composed{suffix}.json'
-    spec.write_text(json.dumps([
-        {'package': EXECUTABLES[role][0], 'executable': EXECUTABLES[role][1],
-         'name': EXECUTABLES[role][2], 'arguments': command[1:]}   # from --ros-args on
-        for role, command in commands.items()]))
+    write_spec(spec, [(*EXECUTABLES[role], command) for role, command in commands.items()])
     container = processes([str(testing.executable_path('vdi_bringup', 'container')), str(spec)],
                           f'container{suffix}')
     return dict.fromkeys(roles, container)

@@ -35,7 +35,6 @@ From Python (the demo): ``with Supervisor(load_system(path)) as nodes: nodes.wai
 import argparse
 import ctypes
 from dataclasses import replace
-import json
 import os
 from pathlib import Path
 import shlex
@@ -48,6 +47,7 @@ import textwrap
 import threading
 import time
 
+from vdi_bringup.container import write_spec
 from vdi_bringup.system import (find_program, load_system, localhost_default, node_command,
                                 node_environment, NodeSpec, overrides_document,
                                 SystemFileError)
@@ -153,11 +153,9 @@ class Supervisor:
             if env != envs[0]:
                 raise SystemFileError(f"node '{spec.name}': composed nodes share one process, so "
                                       'they need the same environment (env)')
-        entries = [{'package': spec.package, 'executable': spec.executable, 'name': spec.name,
-                    'arguments': command[1:]}   # from --ros-args on
-                   for spec, command in zip(system.nodes, commands)]
         spec_file = self.overrides_dir / 'composed.json'
-        spec_file.write_text(json.dumps(entries, indent=2))
+        write_spec(spec_file, [(spec.package, spec.executable, spec.name, command)
+                               for spec, command in zip(system.nodes, commands)])
         program = find_program(NodeSpec(name=CONTAINER, executable=CONTAINER,
                                         package='vdi_bringup'))
         container = NodeSpec(name=CONTAINER, executable=str(program),

@@ -23,6 +23,18 @@ from vdi_common.node_main import run_nodes
 GROUP = 'vdi_components'
 
 
+def write_spec(path, nodes):
+    """
+    Write the SPEC of nodes to path: (package, executable, name, command) each.
+
+    command is the node's own command line (program, then its ROS arguments from --ros-args
+    on): the container gives each node those arguments, so it runs as in its own process.
+    """
+    path.write_text(json.dumps([
+        {'package': package, 'executable': executable, 'name': name, 'arguments': command[1:]}
+        for package, executable, name, command in nodes], indent=2))
+
+
 class ComponentError(LookupError):
     """A node that cannot run composed (its package registers no component for it)."""
 
