@@ -12,13 +12,14 @@ ROBOTS = {'/robot1': 0.08, '/robot2': -0.08}   # initial beta, rad: opposite lea
 def test_two_namespaced_robots_balance_independently(processes, probe):
     truth = {}
     for namespace, beta in ROBOTS.items():
+        # Lockstep: a loop that lags on these shared cores slows its own sim down instead of
+        # letting its body fall (two robots in real time need about two cores of their own).
         start_suite(processes, {'sim': {'initial_beta': beta, 'real_time_factor': 1.0,
-                                        'lockstep': False, 'paused': True,
-                                        'start_when_matched': True}},
+                                        'lockstep': True, 'paused': True}},
                     namespace=namespace)
         truth[namespace] = probe.record(f'{namespace}/truth', PendulumState)
-    # Recorded from the first sample on: the sims start once the probe is matched, and each body
-    # is held until its own loop answers (matching under load can take longer than a fall).
+    # Recorded from the first sample on: each sim starts once the probe is matched, and each body
+    # steps only on its own loop's answers.
     for namespace in ROBOTS:
         assert probe.wait_until(
             lambda: probe.node.count_publishers(f'{namespace}/truth') == 1, timeout=30.0)
@@ -28,8 +29,7 @@ def test_two_namespaced_robots_balance_independently(processes, probe):
     assert probe.wait_until(lambda: all(len(t) > 1000 for t in truth.values()), timeout=60.0)
     for namespace, beta in ROBOTS.items():
         samples = [m for _, m in truth[namespace]]
-        # Each plant started from its own state and was brought upright by its own loop. In real
-        # time on 2 cores shared by six nodes the steady wobble is up to about 0.5 degrees.
+        # Each plant started from its own state and was brought upright by its own loop.
         assert abs(samples[0].beta - beta) < 0.05, namespace
         steady = [m.theta for m in samples[-300:]]
         assert math.sqrt(sum(t * t for t in steady) / len(steady)) < math.radians(0.3), namespace
