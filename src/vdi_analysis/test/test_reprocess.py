@@ -10,6 +10,8 @@ from sensor_msgs.msg import Imu
 from vdi_analysis.bag import BagWriter, read_messages
 from vdi_analysis.reprocess import main
 from vdi_estimator import make_estimator
+from vdi_estimator.estimate import OUT_OF_PLANE_FLOOR, STATUS_DEGRADED
+from vdi_estimator.mounting_check import ACCEL_PAIR_FLOOR, MSG_MOUNTING
 from vdi_msgs.msg import PendulumState
 from vdi_sim.sensors import Geometry, specific_forces
 import yaml
@@ -42,8 +44,13 @@ def imu(k, frame_id, accel=None, rate=None, rate_variance=GYRO_VARIANCE):
     return serialize_message(message)
 
 
-def write_bag(path):
-    """Write the sensor topics and the truth; return the readings per sample."""
+def write_bag(path, front_roll=0.0):
+    """
+    Write the sensor topics and the truth; return the (body-frame) readings per sample.
+
+    front_roll: the front IMU's frame turned by this angle (rad) about x_b, so that it reads
+    Rx(front_roll)^T f_body (written out here, independently of vdi_common.mounting).
+    """
     rng = np.random.default_rng(7)
     readings = []
     with BagWriter(path) as bag:
@@ -58,8 +65,11 @@ def write_bag(path):
             rear = rear + rng.normal(0.0, 0.01, 3)
             rate = omega + rng.normal(0.0, 0.001)
             stamp = round(t * 1e9)
+            cos_r, sin_r = math.cos(front_roll), math.sin(front_roll)
+            x, y, z = front
             bag.write('/vdi/imu/front', stamp + 1, imu(
-                k, 'other' if k == WRONG_FRAME else 'vdi_front', accel=front))
+                k, 'other' if k == WRONG_FRAME else 'vdi_front',
+                accel=(x, cos_r * y + sin_r * z, cos_r * z - sin_r * y)))
             bag.write('/vdi/imu/rear', stamp + 2, imu(k, 'vdi_rear', accel=rear))
             bag.write('/vdi/gyro', stamp + 3, imu(
                 k, 'vdi_gyro', rate=rate,
@@ -106,6 +116,47 @@ def test_reprocess_equals_the_estimator_sample_by_sample(tmp_path, capsys, mode)
     for row, (k, estimate) in zip(rows, expected):
         assert float(row['theta']) == pytest.approx(estimate.theta, rel=0, abs=1e-12)
         assert float(row['truth_theta']) == motion(k)[1]
+
+
+@pytest.mark.parametrize('mode', ['closed_form', 'fused'])
+def test_a_front_imu_turned_but_configured_unrotated_is_degraded_as_by_the_node(
+        tmp_path, capsys, mode):
+    roll = math.radians(30.0)
+    readings = write_bag(tmp_path / 'in', front_roll=roll)
+    assert main([str(tmp_path / 'in'), '-o', str(tmp_path / 'wrong'), '--mode', mode]) == 0
+    wrong = capsys.readouterr().out
+    assert main([str(tmp_path / 'in'), '-o', str(tmp_path / 'right'), '--mode', mode,
+                 '-p', f'front_rotation:=[{roll!r}, 0.0, 0.0]']) == 0
+    right = capsys.readouterr().out
+    expected = expected_estimates(readings, mode)
+    # Configured right, the readings are the body's: the estimator's own statuses, no mounting
+    # failure.
+    got = [m for _, _, _, m in read_messages(tmp_path / 'right', ['/vdi/inclination'])]
+    assert [(m.status, m.status_message) for m in got] == \
+        [(e.status, e.message) for _, e in expected]
+    assert 'mounting failed' not in right
+    # Unconfigured, front y reads f_z sin 30 deg (the body's f_y is 0), at least 4.5 m/s^2 here:
+    # zeta1_y (all of it) is above 10 times the lateral floor ACCEL_PAIR_FLOOR, zeta2_y (half of
+    # it) above 4 times the out-of-plane one, the noise (0.01 m/s^2) is far below both. The
+    # means give a verdict from MIN_SAMPLES sets (0.2 s) on, and such a residual exceeds its
+    # limit from the first: flagged DEGRADED within 1 s, and from then on (it lasts).
+    lateral = min(front[2] for _, front, _, _ in readings) * math.sin(roll)
+    assert lateral > 10 * ACCEL_PAIR_FLOOR and 0.5 * lateral > 4 * OUT_OF_PLANE_FLOOR
+    got = [m for _, _, _, m in read_messages(tmp_path / 'wrong', ['/vdi/inclination'])]
+    flagged = [MSG_MOUNTING in m.status_message for m in got]
+    first = flagged.index(True)
+    assert got[first].header.stamp.sec + got[first].header.stamp.nanosec * 1e-9 < 1.0
+    assert all(flagged[first:])
+    assert {m.status for m in got[first:]} == {STATUS_DEGRADED}
+    for m in got[first:]:
+        checks = m.status_message.split('(')[1].split(')')[0].split(', ')
+        assert {'lateral', 'sideways'} <= set(checks)
+    # The node's counters: sets per failed check.
+    line = next(line for line in wrong.splitlines() if 'mounting failed (sets)' in line)
+    assert f'lateral {len(got) - first}' in line and f'sideways {len(got) - first}' in line
+    with open(tmp_path / 'wrong' / 'inclination.csv') as stream:
+        rows = list(csv.DictReader(stream))
+    assert [row['status_message'] for row in rows] == [m.status_message for m in got]
 
 
 def test_parameter_files_and_overrides_resolve_as_for_the_node(tmp_path, capsys):

@@ -12,9 +12,10 @@ through what the node does with them: the frame_id check, `vdi_estimator.reading
 rotation by each sensor's `*_rotation` into vdi_body, covariance defaults, flags),
 `sync.StampSynchronizer` from `build_synchronizer`, the restart when time jumps back, the
 estimator from `build_estimator`. The completed sets are estimated in chunks with the
-estimator's batch, which gives the results of one update per set. What the node checks
-against its own clock (a stamp max_future ahead of it) has no counterpart offline, nor has its
-mounting consistency monitor (which only adds DEGRADED to sets it finds inconsistent). The
+estimator's batch, which gives the results of one update per set, and each set goes through the
+node's mounting monitor (`readings.check_mounting`), whose failed checks turn an OK or DEGRADED
+estimate into DEGRADED with its message (`mounting_check.mounting_status`). What the node checks
+against its own clock (a stamp max_future ahead of it) has no counterpart offline. The
 commands on NS/effort of the estimator's `actuation`, when the bag has them, give each set the
 effort held before it, as the node takes it in a lockstep loop.
 
@@ -24,7 +25,8 @@ and, when the input has it, NS/truth copied as it is, so that `plot OUT` compare
 truth. The CSV (default OUT/inclination.csv) has one row per inclination: stamp (ns), t (s from
 the first), status, status_message, the estimate's fields and, with a truth, truth_theta (the
 truth sample of the same stamp, empty if none). The summary printed at the end: sets per status,
-dropped and rejected samples, the theta error against the truth, and the speed.
+dropped and rejected samples, sets per failed mounting check (as the node's counters), the theta
+error against the truth, and the speed.
 """
 
 import argparse
@@ -47,9 +49,11 @@ from vdi_common.schema import ParameterError
 from vdi_common.stamps import NANOSECONDS
 from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from vdi_estimator.imu_wire import imu_values, NotLittleEndianCdr, read_imu
+from vdi_estimator.mounting_check import CHECKS, mounting_status, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_SCHEMA
 from vdi_estimator.parameters import NO_ACTUATION
-from vdi_estimator.readings import accel_input, estimate_sets, gyro_input, RestartDetector
+from vdi_estimator.readings import accel_input, check_mounting, estimate_sets, gyro_input
+from vdi_estimator.readings import RestartDetector
 from vdi_estimator.sync import SOURCES
 import yaml
 
@@ -79,10 +83,11 @@ class BagInputError(ValueError):
 
 class Reprocessor:
     """
-    The estimator node's input path and estimator, fed message by message (no ROS).
+    The estimator node's input path, estimator and mounting monitor, fed message by message.
 
     Completed sets are estimated in chunks of CHUNK with the estimators' batch, which gives the
-    results of one update per set; each result goes to sink(timestamp, Row) in set order.
+    results of one update per set; each result, with the mounting monitor's verdict on its set,
+    goes to sink(timestamp, Row) in set order. `mounting_failed`: sets per failed check.
     """
 
     def __init__(self, values, sink, efforts=None):
@@ -98,6 +103,8 @@ class Reprocessor:
         self.estimator = build_estimator(values)
         self.synchronizer = build_synchronizer(values)
         self.restart = RestartDetector(values['max_future'])
+        self.monitor = MountingMonitor((values['sensor_distance'], values['sensor_baseline']))
+        self.mounting_failed = dict.fromkeys(CHECKS, 0)
         self.rejected = {source: {'wrong_frame_id': 0, 'malformed': 0} for source in SOURCES}
         self.flagged = {source: {} for source in SOURCES}
         # source: (expected frame_id, Imu fields -> input, default variance, mounting)
@@ -132,6 +139,7 @@ class Reprocessor:
             self.flush()
             self.synchronizer.reset()
             self.estimator.reset()
+            self.monitor.reset()
         completed = self.synchronizer.push(source, t, ((sec, nanosec), sample))
         if completed:
             self._pending.extend((timestamp, sample_set) for sample_set in completed)
@@ -154,6 +162,11 @@ class Reprocessor:
         values = np.column_stack([results[name] for name in VALUE_FIELDS]).tolist()
         for (timestamp, sample_set), status, message, row in zip(
                 self._pending, results['status'].tolist(), results['message'], values):
+            failed = check_mounting(self.monitor, sample_set)
+            if failed:
+                for check in failed:
+                    self.mounting_failed[check] += 1
+                status, message = mounting_status(status, message, failed)
             sec, nanosec = sample_set.front[0]
             self._sink(timestamp, Row(sec * NANOSECONDS + nanosec, status, message, row))
         self._pending = []
@@ -289,6 +302,7 @@ def summary(processor, rows, truth_theta, elapsed, csv_path):
         'rejected': {source: {reason: n for reason, n in reasons.items() if n}
                      for source, reasons in processor.rejected.items()},
         'flagged': processor.flagged, 'restarts': processor.restart.restarts,
+        'mounting_failed': {check: n for check, n in processor.mounting_failed.items() if n},
         'csv': str(csv_path)}
     if truth_theta is not None:
         theta = VALUE_FIELDS.index('theta')
@@ -313,6 +327,9 @@ def summary_lines(result):
                   for reason, n in reasons.items() if n]
         if counts:
             lines.append(f'  {kind}: ' + ', '.join(counts))
+    if result['mounting_failed']:
+        lines.append('  mounting failed (sets): ' + ', '.join(
+            f'{check} {n}' for check, n in result['mounting_failed'].items()))
     if result['restarts']:
         lines.append(f"  restarts (time jumped back): {result['restarts']}")
     if 'theta_rms_error' in result:

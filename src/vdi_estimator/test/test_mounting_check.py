@@ -6,7 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from vdi_common.mounting import Mounting
-from vdi_estimator.mounting_check import MountingMonitor
+from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
+from vdi_estimator.mounting_check import mounting_message, mounting_status, MountingMonitor
 from vdi_sim.sensors import Geometry, SensorSimulator
 
 RATE = 100.0
@@ -105,3 +106,15 @@ def test_stale_gyro_sets_keep_the_pair_checks():
     monitor.reset()
     assert monitor.update(1.0, (0.0, 0.0, 9.81), (0.0, 0.0, 9.81), variance, variance,
                           None) == ()
+
+
+def test_failed_checks_degrade_ok_and_degraded_estimates_and_leave_invalid_ones():
+    text = mounting_message(('lateral', 'sideways'))
+    assert text.startswith('mounting: ') and 'lateral, sideways' in text
+    assert mounting_status(STATUS_OK, '', ('lateral', 'sideways')) == (STATUS_DEGRADED, text)
+    assert mounting_status(STATUS_DEGRADED, 'gyro stale', ('lateral', 'sideways')) == \
+        (STATUS_DEGRADED, 'gyro stale; ' + text)
+    assert mounting_status(STATUS_INVALID, 'free fall', ('upright',)) == \
+        (STATUS_INVALID, 'free fall')
+    for status, message in ((STATUS_OK, ''), (STATUS_DEGRADED, 'gyro stale')):
+        assert mounting_status(status, message, ()) == (status, message)

@@ -110,11 +110,12 @@ from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from vdi_estimator.imu_wire import imu_values, NotLittleEndianCdr, read_imu
 from vdi_estimator.inclination import INCLINATION_FIELDS, TWO_AXIS_INCLINATION_FIELDS
 from vdi_estimator.left_sync import LEFT_DROP_REASONS
-from vdi_estimator.mounting_check import CHECKS, mounting_message, MountingMonitor
+from vdi_estimator.mounting_check import CHECKS, mounting_status, MountingMonitor
 from vdi_estimator.parameters import build_estimator, build_synchronizer, ESTIMATOR_KEYS
 from vdi_estimator.parameters import build_left_matcher, build_two_axis_estimator
 from vdi_estimator.parameters import ESTIMATOR_SCHEMA, NO_ACTUATION, SYNC_KEYS, TWO_AXIS_KEYS
-from vdi_estimator.readings import accel_input, estimate_set, estimate_two_axis_set
+from vdi_estimator.readings import accel_input, check_mounting, estimate_set
+from vdi_estimator.readings import estimate_two_axis_set
 from vdi_estimator.readings import FLAG_REASONS, gyro_input
 from vdi_estimator.readings import RestartDetector
 from vdi_estimator.sync import DROP_REASONS, SOURCES
@@ -399,15 +400,12 @@ class EstimatorNode(Node):
     # Output ---------------------------------------------------------------------------------
 
     def _publish(self, sample_set):
-        (sec, nanosec), (front, front_variance) = sample_set.front
-        rear, rear_variance = sample_set.rear[1]
-        body_rates = sample_set.gyro[1][2] if sample_set.gyro_valid else None
+        sec, nanosec = sample_set.front[0]
         stamp_ns = sec * NANOSECONDS + nanosec
         effort = None if self._efforts is None else self._efforts.held_before(stamp_ns)
         self._previous_stamp_ns = stamp_ns
-        estimate = estimate_set(self._estimator, sample_set, effort)
-        estimate = self._check_mounting(sample_set.stamp, front, front_variance, rear,
-                                        rear_variance, body_rates, estimate)
+        estimate = self._check_mounting(sample_set,
+                                        estimate_set(self._estimator, sample_set, effort))
         msg = self._message
         msg.header.stamp.sec = sec
         msg.header.stamp.nanosec = nanosec
@@ -452,21 +450,16 @@ class EstimatorNode(Node):
                            else self.get_logger().warning)
                     log(f'two-axis status {text}{self._activity.suffix}')
 
-    def _check_mounting(self, t, front, front_variance, rear, rear_variance, body_rates,
-                        estimate):
+    def _check_mounting(self, sample_set, estimate):
         """Return the estimate, DEGRADED with the reason if the mounting looks wrong."""
-        failed = self._monitor.update(t, front, rear, front_variance, rear_variance, body_rates)
+        failed = check_mounting(self._monitor, sample_set)
         self._mounting_failed = failed
         if not failed:
             return estimate
         for check in failed:
             self._activity.count(('mounting', check))
-        if estimate.status == STATUS_INVALID:
-            return estimate
-        message = mounting_message(failed)
-        if estimate.status == STATUS_DEGRADED:
-            message = f'{estimate.message}; {message}'
-        return replace(estimate, status=STATUS_DEGRADED, message=message)
+        status, message = mounting_status(estimate.status, estimate.message, failed)
+        return replace(estimate, status=status, message=message)
 
     def _log_status_change(self, estimate):
         text = STATUS_NAMES[estimate.status]

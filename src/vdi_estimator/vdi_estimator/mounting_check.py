@@ -45,6 +45,7 @@ does not move at all (nothing then tells a rotation from a tilt). `calibrate_mou
 import math
 
 from vdi_estimator.estimate import geometry_lengths, OUT_OF_PLANE_FLOOR
+from vdi_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID
 
 WINDOW = 0.5               # s: the means average about this span of samples ...
 MIN_SAMPLES = 20           # ... and give no verdict on fewer sets than this
@@ -286,3 +287,16 @@ def mounting_message(failed):
     """Return the status message of the failed checks."""
     return (f"{MSG_MOUNTING} ({', '.join(failed)}): check front_rotation, rear_rotation, "
             'gyro_rotation or calibrate the mounting')
+
+
+def mounting_status(status, message, failed):
+    """
+    Return (status, message) of an estimate given the checks of MountingMonitor that failed.
+
+    While a check fails an OK estimate becomes DEGRADED with mounting_message(failed), a
+    DEGRADED one keeps its reasons and gets that message after them; INVALID stays as it is.
+    """
+    if not failed or status == STATUS_INVALID:
+        return status, message
+    text = mounting_message(failed)
+    return STATUS_DEGRADED, f'{message}; {text}' if status == STATUS_DEGRADED else text

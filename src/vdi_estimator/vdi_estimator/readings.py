@@ -7,7 +7,9 @@ float64 fields of an Imu (`imu_wire.read_imu`) and the sensor's mounting: the re
 into vdi_body (a non-finite value reaches the estimator, which publishes INVALID), the rotated
 covariance diagonal, replaced by the default on each axis when it is marked unknown (REP-145),
 and the flags the node counts and warns about. Their data is what
-the node pushes into the synchronizer; `estimate_set` runs the estimator on the set it completes.
+the node pushes into the synchronizer; `estimate_set` runs the estimator on the set it completes,
+`check_mounting` the mounting monitor (whose failed checks `mounting_check.mounting_status` adds
+to the estimate's status).
 `RestartDetector` is the node's rule for time jumping back (a restarted simulator, a looped bag).
 """
 
@@ -99,6 +101,14 @@ def estimate_set(estimator, sample_set, applied_effort=None):
         accel_variance = (front_variance, rear_variance)
     return estimator.update(sample_set.stamp, front, rear, rate, accel_variance, rate_variance,
                             sample_set.gyro_valid, applied_effort)
+
+
+def check_mounting(monitor, sample_set):
+    """Add a sync.SampleSet to a mounting_check.MountingMonitor; return the checks that fail."""
+    front, front_variance = sample_set.front[1]
+    rear, rear_variance = sample_set.rear[1]
+    return monitor.update(sample_set.stamp, front, rear, front_variance, rear_variance,
+                          sample_set.gyro[1][2] if sample_set.gyro_valid else None)
 
 
 class RestartDetector:
