@@ -132,8 +132,9 @@ class Reprocessor:
             self.rejected[source]['wrong_frame_id'] += 1
             return
         sample, flags = to_input(fields, default_variance, mounting)
-        for flag, _ in flags:
-            self.flagged[source][flag] = self.flagged[source].get(flag, 0) + 1
+        if flags:
+            for flag, _ in flags:
+                self.flagged[source][flag] = self.flagged[source].get(flag, 0) + 1
         t = sec + nanosec * 1e-9
         if self.restart.jumped_back(source, t):
             self.flush()

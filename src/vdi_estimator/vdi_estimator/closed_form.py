@@ -209,14 +209,14 @@ class ClosedFormEstimator:
                                         omega, var_omega)
         else:
             c, var_c, cov = cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
-        return self._finish(
+        return Estimate(*self._finish(
             float(t), omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
             cov_s_omega_dot, cov_c_omega_dot,
             None if applied_effort is None else float(applied_effort), gyro_ok,
             not math.isfinite(fxf + fyf + fzf + fxr + fyr + fzr),
             bool(gyro_valid) and not gyro_ok,
             not math.isfinite(vxf + vyf + vzf + vxr + vyr + vzr + (var_omega if gyro_ok else 0.0)),
-            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr))
+            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr)))
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -265,7 +265,7 @@ class ClosedFormEstimator:
     def _finish(self, t, omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
                 cov_s_omega_dot, cov_c_omega_dot, effort, gyro_ok, bad_accel, bad_gyro,
                 bad_variance, oop):
-        """Return the Estimate of one sample (the per-sample part of update and batch)."""
+        """Return the Estimate fields of one sample, in order (the per-sample part of both)."""
         nan = math.nan
         if bad_accel:
             omega_dot = var_omega_dot = nan
@@ -292,11 +292,8 @@ class ClosedFormEstimator:
             cov_s_omega_dot, cov_c_omega_dot)
         status, message = classify(bad_accel, bad_gyro, bad_variance, free_fall, oop, gyro_ok,
                                    theta_dot == theta_dot)
-        return Estimate(
-            status=status, message=message, theta=theta, theta_dot=theta_dot,
-            theta_ddot=omega_dot, g_tilde=g_tilde, phi=beta - theta, beta=beta,
-            theta_variance=var_theta, theta_dot_variance=theta_dot_variance,
-            g_tilde_variance=var_g, beta_variance=var_beta)
+        return (status, message, theta, theta_dot, omega_dot, g_tilde, beta - theta, beta,
+                var_theta, theta_dot_variance, var_g, var_beta)
 
     def _body_rate(self, t, omega, var_omega, gyro_ok, omega_dot, var_omega_dot):
         """Return θ̇ and its variance: the gyro, or ω̇ integrated from it while it is stale."""

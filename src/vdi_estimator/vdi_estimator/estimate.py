@@ -61,12 +61,17 @@ class Estimate:
 ESTIMATE_FIELDS = tuple(f.name for f in fields(Estimate))
 
 
-def estimate_columns(estimates):
-    """Return a list of Estimates as a dict of arrays keyed like Estimate (a batch's result)."""
-    columns = {name: [getattr(e, name) for e in estimates] for name in ESTIMATE_FIELDS}
-    out = {'status': np.array(columns.pop('status'), dtype=np.uint8),
-           'message': np.array(columns.pop('message'), dtype=object)}
-    out.update((name, np.array(values, dtype=float)) for name, values in columns.items())
+def estimate_columns(rows):
+    """
+    Return Estimate field tuples (ESTIMATE_FIELDS order) as a dict of arrays (a batch's result).
+
+    Tuples, not Estimates: a frozen dataclass costs about 4 us to build, a tenth of a set's
+    estimate.
+    """
+    status, message, *values = zip(*rows) if rows else ((),) * len(ESTIMATE_FIELDS)
+    out = {'status': np.array(status, dtype=np.uint8), 'message': np.array(message, dtype=object)}
+    out.update((name, np.array(column, dtype=float))
+               for name, column in zip(ESTIMATE_FIELDS[2:], values))
     return out
 
 

@@ -71,6 +71,18 @@ MIN_BLOCKS = 4
 # one): above 200 Hz the statistics are no better for more samples, only dearer.
 MIN_INTERVAL = 0.005      # s
 
+# The constants of the statistics, evaluated once (each as written where it is used: a set
+# costs a few float operations, a function call is as dear as several).
+_K2 = K_SIGMAS * K_SIGMAS
+_PAIR_FLOOR = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
+_PAIR_LIMIT = ACCEL_PAIR_FLOOR ** 2
+_SIDE_LIMIT = OUT_OF_PLANE_FLOOR ** 2
+_SIDE_NOISE = 0.25 * _K2
+_GYRO_LIMIT = GYRO_FLOOR ** 2
+_GYRO_SHARE = math.sin(GYRO_TOLERANCE) ** 2
+_K_SQRT2 = K_SIGMAS * math.sqrt(2.0)
+_PITCH_SLOPE = math.tan(PAIR_PITCH_TOLERANCE)
+
 MSG_MOUNTING = 'mounting: readings inconsistent with the configured *_rotation'
 CHECKS = ('centripetal', 'pair_pitch', 'lateral', 'sideways', 'gyro_off_axis',
           'angular_acceleration', 'upright')
@@ -99,14 +111,18 @@ class _Means:
     def add(self, t, row):
         self.count += 1
         gain = 1.0 / self.count
-        if self._t is not None and t > self._t:
-            gain = max(gain, 1.0 - math.exp((self._t - t) / self._time_constant))
-        self._t = t
+        last, self._t = self._t, t
+        if last is not None and t > last:
+            decayed = 1.0 - math.exp((last - t) / self._time_constant)
+            if decayed > gain:   # max(gain, decayed)
+                gain = decayed
         keep = 1.0 - gain
         self.weight_squares = keep * keep * self.weight_squares + gain * gain
         values = self.values
-        for i, x in enumerate(row):
+        i = 0
+        for x in row:
             values[i] += gain * (x - values[i])
+            i += 1
 
 
 def _capped(square, limit):
@@ -183,12 +199,12 @@ class MountingMonitor:
         var_z = front_variance[2] + rear_variance[2]
         if not math.isfinite(z1x + z1y + z1z + var_x + var_y + var_z):
             return ()
-        floor = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
-        k2 = K_SIGMAS * K_SIGMAS
+        floor = _PAIR_FLOOR
+        k2 = _K2
         self._used = t
         z2y = 0.5 * (front[1] + rear[1])
         self._lateral.add(t, (_capped(z1y * z1y, floor + k2 * var_y), var_y,
-                              _capped(z2y * z2y, OUT_OF_PLANE_FLOOR ** 2 + 0.25 * k2 * var_y),
+                              _capped(z2y * z2y, _SIDE_LIMIT + _SIDE_NOISE * var_y),
                               0.25 * var_y))
         if gyro is None:
             self._block = self._last = None
@@ -200,7 +216,7 @@ class MountingMonitor:
         var_r_x = var_x + (2.0 * d * wy) ** 2 * vy
         off = wx * wx + wz * wz
         total = off + wy * wy
-        off_limit = GYRO_FLOOR ** 2 + math.sin(GYRO_TOLERANCE) ** 2 * total + k2 * (vx + vz)
+        off_limit = _GYRO_LIMIT + _GYRO_SHARE * total + k2 * (vx + vz)
         self._gyro.add(t, (_capped(r_x * r_x, floor + k2 * var_r_x), var_r_x,
                            _capped(off, off_limit), vx + vz, total,
                            0.5 * (front[2] + rear[2]) + self._l * wy * wy,
@@ -231,11 +247,11 @@ class MountingMonitor:
             square, var, side, var_side = means.values
             # mean(r^2) of Gaussian r: mean var, standard deviation var sqrt(2 weight_squares).
             noise = 1.0 + K_SIGMAS * math.sqrt(2.0 * means.weight_squares)
-            limit = ACCEL_PAIR_FLOOR ** 2 + var * noise
+            limit = _PAIR_LIMIT + var * noise
             if square > limit:
                 failed.append('lateral')
                 lateral = (math.sqrt(square), math.sqrt(limit))
-            limit = OUT_OF_PLANE_FLOOR ** 2 + var_side * noise
+            limit = _SIDE_LIMIT + var_side * noise
             if side > limit:
                 failed.append('sideways')
                 sideways = (math.sqrt(side), math.sqrt(limit))
@@ -243,13 +259,12 @@ class MountingMonitor:
         if means.count >= MIN_SAMPLES:
             square, var, off, var_off, total, upright, var_upright = means.values
             spread = math.sqrt(means.weight_squares)
-            limit = ACCEL_PAIR_FLOOR ** 2 + var * (1.0 + K_SIGMAS * math.sqrt(2.0) * spread)
+            limit = _PAIR_LIMIT + var * (1.0 + _K_SQRT2 * spread)
             if square > limit:
                 failed.append('centripetal')
                 centripetal = (math.sqrt(square), math.sqrt(limit))
             # Two axes: mean(off^2) has standard deviation var_off sqrt(weight_squares).
-            limit = (GYRO_FLOOR ** 2 + math.sin(GYRO_TOLERANCE) ** 2 * total
-                     + var_off * (1.0 + K_SIGMAS * spread))
+            limit = _GYRO_LIMIT + _GYRO_SHARE * total + var_off * (1.0 + K_SIGMAS * spread)
             if off > limit:
                 failed.append('gyro_off_axis')
                 off_axis = (math.sqrt(off), math.sqrt(limit))
@@ -262,7 +277,7 @@ class MountingMonitor:
             if spread_z > 0.0:
                 # Least-squares slope of r on zeta1_z and its standard error.
                 pitch_slope = (rz - r * z) / spread_z
-                limit = math.tan(PAIR_PITCH_TOLERANCE) + K_SIGMAS * math.sqrt(
+                limit = _PITCH_SLOPE + K_SIGMAS * math.sqrt(
                     var * means.weight_squares / spread_z)
                 if abs(pitch_slope) > limit:
                     failed.append('pair_pitch')

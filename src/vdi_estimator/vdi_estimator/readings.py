@@ -36,17 +36,19 @@ def accel_input(values, default_variance, mounting=IDENTITY):
     """
     flags = []
     reading = values[LINEAR_ACCELERATION:LINEAR_ACCELERATION + 3]
-    if not math.isfinite(reading[0] + reading[1] + reading[2]):
+    x, y, z = reading
+    if not math.isfinite(x + y + z):
         flags.append(('nonfinite_value', f'non-finite acceleration {reading}'))
-    covariance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9]
-    variance = covariance[0::4]
+    variance = values[LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9:4]
+    vx, vy, vz = variance
     if unknown_covariance(variance):
         flags.append(('unknown_covariance', 'covariance unknown'))
         variance = (default_variance,) * 3
-    elif not (min(variance) >= 0.0 and math.isfinite(sum(variance))):
+    elif not (vx >= 0.0 and vy >= 0.0 and vz >= 0.0 and math.isfinite(vx + vy + vz)):
         flags.append(('bad_covariance', f'invalid covariance diagonal {variance}'))
     elif not mounting.identity:
-        variance = mounting.covariance_to_body(covariance)[0::4]
+        variance = mounting.covariance_to_body(values[
+            LINEAR_ACCELERATION_COVARIANCE:LINEAR_ACCELERATION_COVARIANCE + 9])[0::4]
     if not mounting.identity:
         reading = mounting.to_body(reading)
     return (reading, variance), flags
@@ -123,9 +125,12 @@ class RestartDetector:
 
     def jumped_back(self, source, t):
         """Take a sample stamp (s) of source; return True when the caller must restart."""
-        if t >= self._newest.get(source, -math.inf) - self.max_future:
-            self._newest[source] = max(self._newest.get(source, -math.inf), t)
-            self._jumped_back.discard(source)
+        newest = self._newest.get(source, -math.inf)
+        if t >= newest - self.max_future:
+            if t > newest:
+                self._newest[source] = t
+            if self._jumped_back:
+                self._jumped_back.discard(source)
             return False
         self._jumped_back.add(source)
         if source == 'gyro' or not {'front', 'rear'} <= self._jumped_back:
@@ -146,21 +151,21 @@ def estimate_sets(estimator, sample_sets, applied_effort=None):
     results of one update per set, in order, with the state carried over.
     """
     count = len(sample_sets)
-    front = np.empty((count, 3))
-    rear = np.empty((count, 3))
-    accel_variance = np.empty((count, 2, 3))
-    rate = np.full(count, math.nan)
-    rate_variance = np.full(count, math.nan)
-    valid = np.zeros(count, dtype=bool)
-    for i, sample_set in enumerate(sample_sets):
-        front[i], accel_variance[i, 0] = sample_set.front[1]
-        rear[i], accel_variance[i, 1] = sample_set.rear[1]
-        if sample_set.gyro_valid:
-            rate[i], rate_variance[i] = sample_set.gyro[1][:2]
-            valid[i] = True
-    stamps = np.array([sample_set.stamp for sample_set in sample_sets])
-    return estimator.batch(stamps, front, rear, rate, accel_variance, rate_variance, valid,
-                           applied_effort)
+    # Lists first, one array each: assigning rows of arrays costs a microsecond apiece.
+    front = [sample_set.front[1] for sample_set in sample_sets]
+    rear = [sample_set.rear[1] for sample_set in sample_sets]
+    unknown = (math.nan, math.nan)
+    rates = np.array([sample_set.gyro[1][:2] if sample_set.gyro_valid else unknown
+                      for sample_set in sample_sets], dtype=float).reshape(count, 2)
+    return estimator.batch(
+        np.array([sample_set.stamp for sample_set in sample_sets], dtype=float),
+        np.array([reading for reading, _ in front], dtype=float).reshape(count, 3),
+        np.array([reading for reading, _ in rear], dtype=float).reshape(count, 3),
+        rates[:, 0],
+        np.array([(f, r) for (_, f), (_, r) in zip(front, rear)], dtype=float).reshape(
+            count, 2, 3),
+        rates[:, 1], np.array([sample_set.gyro_valid for sample_set in sample_sets], dtype=bool),
+        applied_effort)
 
 
 def estimate_two_axis_set(estimator, sample_set, left, accel_bias=((0.0,) * 3, (0.0,) * 3)):

@@ -37,6 +37,8 @@ import math
 
 SOURCES = ('front', 'rear', 'gyro')
 DROP_REASONS = ('duplicate', 'out_of_order', 'invalid_stamp', 'future', 'unmatched', 'overflow')
+_OTHERS = {source: tuple(other for other in SOURCES if other != source) for source in SOURCES}
+_NO_STAMP = -math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,24 +90,26 @@ class StampSynchronizer:
 
     def push(self, source, stamp_s, data):
         """Add one sample of source ('front', 'rear', 'gyro'); return the sets it completes."""
-        if source not in self._queues:
+        others = _OTHERS.get(source)
+        if others is None:
             raise ValueError(f'source must be one of {SOURCES}, got {source!r}')
-        drops = self.drops[source]
         stamp = float(stamp_s)
         last = self._last
-        if not math.isfinite(stamp):
-            drops['invalid_stamp'] += 1
+        if not stamp > last[source]:
+            reason = ('invalid_stamp' if not math.isfinite(stamp) else
+                      'duplicate' if stamp == last[source] else 'out_of_order')
+            self.drops[source][reason] += 1
             return []
-        if stamp <= last[source]:
-            drops['duplicate' if stamp == last[source] else 'out_of_order'] += 1
+        if stamp == math.inf:
+            self.drops[source]['invalid_stamp'] += 1
             return []
         held = self._held
-        if source in held:
+        if held and source in held:
             del held[source]   # not confirmed before its source went on
-            drops['future'] += 1
-        others = [other for other in SOURCES if other != source]
-        reference = max(last[other] for other in others)
-        if reference > -math.inf and stamp - reference > self.future_tolerance:
+            self.drops[source]['future'] += 1
+        first, second = others
+        reference = max(last[first], last[second])
+        if reference > _NO_STAMP and stamp - reference > self.future_tolerance:
             confirmed = [other for other in others
                          if other in held and abs(stamp - held[other][0]) <= self.future_tolerance]
             if not confirmed:
@@ -119,7 +123,7 @@ class StampSynchronizer:
 
     def _accept(self, source, stamp, data):
         self._last[source] = stamp
-        if source == 'gyro' or self._gyro_reference == -math.inf:
+        if source == 'gyro' or self._gyro_reference == _NO_STAMP:
             self._gyro_reference = stamp
         queue = self._queues[source]
         if len(queue) >= self.max_pending:
