@@ -45,8 +45,8 @@ class SampleSet(NamedTuple):
     """
     One synchronized sample: the data pushed for each source, as given.
 
-    A NamedTuple: as immutable as a frozen dataclass, and built in a third of its time (one a
-    sample: 1.5 us of the node's and reprocess's budget).
+    A NamedTuple: as immutable as a frozen dataclass, and built in a third of its time (1.5 us
+    less a set, in the node and in reprocess).
     """
 
     stamp: float        # the front stamp, s
