@@ -2,12 +2,14 @@
 
 from dataclasses import replace
 import math
+import types
 
 import numpy as np
 import pytest
 from vdi_analysis.batch_harness import run_batch
 from vdi_analysis.harness import run_closed_loop
 from vdi_analysis.harness import Scenario
+from vdi_controller.adaptive import make_controller
 from vdi_sim.plant import PlantParams
 from vdi_sim.profiles import make_profile
 
@@ -73,6 +75,49 @@ def test_twenty_random_scenarios_equal_the_scalar_harness():
     assert summary.fell.any() and not summary.fell.all()
     assert np.isfinite(summary.settle_time).any()
     assert (summary.peak_effort >= 600.0).any()
+
+
+def scheduled(scenario, settle_filter):
+    """The scenario with a settled gain set whose bands a 3 s run enters and leaves."""
+    controller = {**scenario.controller, 'settled_alpha': 1.5, 'settle_band': math.radians(1.5),
+                  'release_band': math.radians(3.0), 'settle_dwell': 0.2,
+                  'settle_filter': settle_filter}
+    if scenario.mode == 'torque':
+        controller['settled_k'] = 2.0 * controller['k']
+    return replace(scenario, initial_beta=math.radians(5.0), duration=4.0, controller=controller)
+
+
+def settled_samples(run):
+    """Replay a run's estimates through its scalar law; return the samples on settled gains."""
+    law = make_controller(run.scenario.mode, **run.scenario.controller)
+    states = []
+    for i, t in enumerate(run.t):
+        law.update(t, types.SimpleNamespace(**{name: column[i]
+                                               for name, column in run.estimate.items()}))
+        states.append(law.settled)
+    return np.array(states)
+
+
+def test_settled_gain_sets_equal_the_scalar_harness():
+    # Torque runs with a step of the DEA (4.7 deg at 2.5 s: the error leaves the release band)
+    # and a raw-error schedule (settle_filter 0); upright acceleration runs (the shared scheme).
+    step = make_profile('step', amplitude=0.8, period=5.0)
+    torque = [scheduled(s, f) for s, f in zip(random_scenarios('torque', 4, seed=11),
+                                              (0.1, 0.0, 0.1, 0.05))]
+    torque[2:] = [replace(s, base_profile=step) for s in torque[2:]]
+    acceleration = [scheduled(replace(s, controller={**s.controller,
+                                                     'acceleration_target': 'upright'}), 0.1)
+                    for s in random_scenarios('acceleration', 2, seed=12)]
+    for scenarios, skip in ((torque, ('beta', 'phi')), (acceleration, ())):
+        batch = run_batch(scenarios)
+        for i, scenario in enumerate(scenarios):
+            scalar = run_closed_loop(scenario)
+            assert_same(batch.result(i), scalar, skip)
+            states = settled_samples(scalar)
+            # Each run switches to the settled gains; the swaying ones also back.
+            assert states.any(), i
+            if scenario.base_profile is not None:
+                assert (np.diff(states.astype(int)) == -1).any(), i
 
 
 def test_summary_without_traces_and_workers_agree():

@@ -422,35 +422,65 @@ class _Controllers:
             self.gravity = np.array([law.gravity for law in laws])
         self.fallen = np.zeros(len(laws), dtype=bool)
         self.t_prev = np.full(len(laws), math.nan)
+        # The settled gain set (adaptive module docstring).
+        for name in ('settled_alpha', 'settled_k', 'settle_band', 'release_band',
+                     'settle_dwell', 'settle_filter'):
+            setattr(self, name, np.array([getattr(law, name) for law in laws]))
+        self.scheduled = np.array([law.scheduled for law in laws])
+        self.error_filtered = np.full(len(laws), math.nan)
+        self.inside_since = np.full(len(laws), math.nan)
+        self.settled = np.zeros(len(laws), dtype=bool)
 
-    def _law(self, estimate):
-        """Return (inputs, error, filtered, regressor columns, watched angle, cos beta)."""
+    def _schedule(self, t, error, error_rate):
+        """Return the (alpha, k) of every run after its schedule's step at t."""
+        dt = t - self.t_prev
+        restart = ~(dt >= 0.0)
+        predicted = self.error_filtered + error_rate * dt
+        gain = np.where(dt >= self.settle_filter, 1.0, dt / self.settle_filter)
+        self.error_filtered = np.where(restart, error, predicted + gain * (error - predicted))
+        self.settled &= ~restart
+        self.inside_since = np.where(restart, math.nan, self.inside_since)
+        size = np.abs(self.error_filtered)
+        self.settled &= ~(size > self.release_band)
+        self.inside_since = np.where(size >= self.settle_band, math.nan, np.where(
+            np.isnan(self.inside_since), t, self.inside_since))
+        self.settled |= t - self.inside_since >= self.settle_dwell
+        alpha = np.where(self.settled & (self.settled_alpha != 0.0), self.settled_alpha,
+                         self.alpha)
+        k = np.where(self.settled & (self.settled_k != 0.0), self.settled_k, self.k)
+        return alpha, k
+
+    def _law(self, t, estimate):
+        """Return (inputs, error, filtered, regressor columns, watched angle, cos beta, k)."""
         theta, rate = estimate['theta'], estimate['theta_dot']
-        alpha = self.alpha
+        angle = theta if self.torque else np.where(self.upright, estimate['beta'], theta)
+        alpha, k = self.alpha, self.k
+        if self.scheduled.any():
+            alpha, k = self._schedule(t, -angle, -rate)
         if self.torque:
             inputs = (theta, rate, estimate['g_tilde'])
             filtered = -rate - alpha * theta
             regressor = (rate, -estimate['g_tilde'] * np.sin(theta), -alpha * rate)
-            return inputs, -theta, filtered, regressor, theta, None
+            return inputs, -theta, filtered, regressor, theta, None, k
         beta = estimate['beta']
         inputs = (theta, rate, beta)
-        angle = np.where(self.upright, beta, theta)
         filtered = -rate - alpha * angle
         s, c = np.sin(beta), np.cos(beta)
         regressor = (rate, -alpha * rate, -self.gravity * s,
                      ((rate + filtered) * c - alpha * s) * s * rate)
-        return inputs, -angle, filtered, regressor, beta, c
+        return inputs, -angle, filtered, regressor, beta, c, k
 
-    def _effort(self, theta_hat, regressor, filtered, cos_beta):
+    @staticmethod
+    def _effort(theta_hat, regressor, filtered, cos_beta, k):
         law = regressor[0] * theta_hat[0]
         for column, parameter in zip(regressor[1:], theta_hat[1:]):
             law = law + column * parameter
-        law = law + self.k * filtered
+        law = law + k * filtered
         return law if cos_beta is None else -law / cos_beta
 
     def update(self, t, estimate):
         """Return the CONTROL_FIELDS and theta_hat (P, N) of every run's answer at time t."""
-        inputs, error, filtered, regressor, angle, cos_beta = self._law(estimate)
+        inputs, error, filtered, regressor, angle, cos_beta, k = self._law(t, estimate)
         usable = (estimate['status'] != STATUS_INVALID) & np.isfinite(sum(inputs))
         nan = math.nan
         all_usable = usable.all()
@@ -466,12 +496,12 @@ class _Controllers:
         candidate = np.clip(self.theta_hat + step, self.theta_hat_min, self.theta_hat_max)
         if not adapts.all():
             candidate = np.where(adapts, candidate, self.theta_hat)
-        unsaturated = self._effort(candidate, regressor, filtered, cos_beta)
+        unsaturated = self._effort(candidate, regressor, filtered, cos_beta, k)
         frozen = acting & self.freeze & (np.abs(unsaturated) > self.effort_limit)
         if frozen.any():
             candidate = np.where(frozen, self.theta_hat, candidate)
             unsaturated = np.where(frozen, self._effort(candidate, regressor, filtered,
-                                                        cos_beta), unsaturated)
+                                                        cos_beta, k), unsaturated)
         # Holds and the fall restart the time reference; an answer keeps t for the next step.
         if everyone:
             self.theta_hat = candidate

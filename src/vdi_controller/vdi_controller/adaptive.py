@@ -27,6 +27,27 @@ Both controllers share one sampled-data scheme:
   1500 N m, 60 s: m r_C estimate 1.4e3 and 3 % of the samples saturated with it, 9.4e3 and 17 %
   without), so it is offered, off by default. With it, a sample whose adapted effort would be
   clipped keeps the previous theta_hat.
+* Settled gains (off by default): with ``settled_alpha`` or ``settled_k`` set (0 keeps that gain),
+  the law runs on the settled gains once the error has stayed within ``settle_band`` for
+  ``settle_dwell``, and on alpha, k again at once when it leaves ``release_band`` (> settle_band;
+  the hysteresis). It watches e through a complementary filter of time constant
+  ``settle_filter``: e_f <- p + (dt / settle_filter) (e - p), p = e_f + de/dt dt, with the law's
+  own de/dt (the gyro's quiet rate), so e_f has no lag and the closed form's 0.735 deg of white
+  noise a sample drops by sqrt(dt / (2 settle_filter)). Why: the steady variance of a fixed
+  loop is at least sigma_theta^2 dt a / 2 for its slower pole a, and a fast settle needs a large
+  a (vdi_analysis.tune); settled gains with a small alpha and a large k keep the fast pole and
+  lower the slow one. Stability: V = 1/2 I_O r^2 + 1/2 e^2 + 1/2 Theta~' Gamma^-1 Theta~ does
+  not contain k, and V-dot <= -(k - 1/2) r^2 - (alpha - 1/2) e^2 holds for either gain set
+  (both > 1/2), so a switch of k leaves V continuous and non-increasing. alpha is in
+  r = de/dt + alpha e: a switch makes r jump by (delta alpha) e and V by
+  I_O (delta alpha) e (r + (delta alpha) e / 2), small because it happens with |e_f| within a
+  band of a degree; the dwell and the hysteresis make the switches finite in any finite time,
+  so V stays bounded and decreases between them. A ramp of alpha would keep V continuous only
+  with alpha-dot e in the regressor, an effort of I_O (delta alpha) e / ramp time; releasing
+  needs the transient gains at once, so alpha steps. The schedule restarts (transient gains,
+  filter cleared) with the time reference: on ``reset()``, a hold, a fall, or a time that goes
+  backwards. The same scheme serves both modes (the acceleration 'upright' law has the same V;
+  the 'dea' law has no proof either way).
 * Fall: once the watched angle (theta in torque mode, beta in acceleration mode, where
   cos(beta) -> 0 makes the base force useless) exceeds max_inclination the controller latches
   STATUS_FALLEN with zero effort until ``reset()``.
@@ -85,6 +106,17 @@ def _positive_scalar(name, value, minimum, allow_inf=False):
     return value
 
 
+def _gain_or_off(name, value):
+    """Return a settled gain: 0 (keep the transient gain) or > 1/2."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if not (value == 0.0 or (math.isfinite(value) and value > 0.5)):
+        raise ValueError(f'{name} must be 0 (off) or > 0.5, got {value}')
+    return value
+
+
 def _parameter_vector(name, value, size, finite=True):
     try:
         array = np.array(value, dtype=float).reshape(-1)
@@ -103,10 +135,21 @@ class _AdaptiveController:
     size = 0
 
     def __init__(self, alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
-                 effort_limit, max_inclination, freeze_when_saturated):
+                 effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
+                 settled_k, settle_band, release_band, settle_dwell, settle_filter):
         # alpha, k > 1/2 make V-dot negative definite (spec section 5).
         self.alpha = _positive_scalar('alpha', alpha, 0.5)
         self.k = _positive_scalar('k', k, 0.5)
+        self.settled_alpha = _gain_or_off('settled_alpha', settled_alpha)
+        self.settled_k = _gain_or_off('settled_k', settled_k)
+        self.scheduled = bool(self.settled_alpha or self.settled_k)
+        self.settle_band = _positive_scalar('settle_band', settle_band, 0.0)
+        self.release_band = _positive_scalar('release_band', release_band, 0.0)
+        if self.release_band <= self.settle_band:
+            raise ValueError(f'release_band must be > settle_band, got {self.release_band} '
+                             f'<= {self.settle_band}')
+        self.settle_dwell = _positive_scalar('settle_dwell', settle_dwell, -1.0)
+        self.settle_filter = _positive_scalar('settle_filter', settle_filter, -1.0)
         self.gamma = _parameter_vector('gamma', gamma, self.size)
         if (self.gamma < 0).any():
             raise ValueError(f'gamma must be >= 0, got {list(self.gamma)}')
@@ -140,6 +183,11 @@ class _AdaptiveController:
         """Return the current parameter estimate as a tuple."""
         return tuple(float(x) for x in self._theta_hat)
 
+    @property
+    def settled(self):
+        """Return True while the law runs on the settled gains."""
+        return self._settled
+
     def update(self, t, estimate):
         """Answer the estimate of sample time t (s) with the effort to hold from t on."""
         if estimate is None or getattr(estimate, 'status', 0) == STATUS_INVALID:
@@ -147,6 +195,8 @@ class _AdaptiveController:
         values = self._inputs(estimate)
         if not (math.isfinite(t) and all(math.isfinite(v) for v in values)):
             return self._hold(math.nan, math.nan, 'non-finite input')
+        if self.scheduled:
+            self._schedule(t, *self._error(*values))
         error, filtered, regressor, angle = self._law(*values)
         if self._fallen or abs(angle) > self.max_inclination:
             self._fallen = True
@@ -174,8 +224,39 @@ class _AdaptiveController:
         step = self.gamma * regressor * filtered * dt
         return np.clip(self._theta_hat + step, self.theta_hat_min, self.theta_hat_max), ''
 
+    def _schedule(self, t, error, error_rate):
+        """Filter the error, then choose the gains of this sample (module docstring)."""
+        dt = math.nan if self._t_prev is None else t - self._t_prev
+        if not dt >= 0.0:
+            self._restart_schedule()
+            self._error_filtered = error
+        else:
+            predicted = self._error_filtered + error_rate * dt
+            gain = 1.0 if dt >= self.settle_filter else dt / self.settle_filter
+            self._error_filtered = predicted + gain * (error - predicted)
+        size = abs(self._error_filtered)
+        if size > self.release_band:
+            self._settled = False
+        if size >= self.settle_band:
+            self._inside_since = None
+        elif self._inside_since is None:
+            self._inside_since = t
+        if not self._settled and self._inside_since is not None and \
+                t - self._inside_since >= self.settle_dwell:
+            self._settled = True
+        settled = self._settled
+        self.active_alpha = self.settled_alpha if settled and self.settled_alpha else self.alpha
+        self.active_k = self.settled_k if settled and self.settled_k else self.k
+
     def _restart(self):
         self._t_prev = None
+        self._restart_schedule()
+
+    def _restart_schedule(self):
+        self._settled = False
+        self._inside_since = None
+        self._error_filtered = math.nan
+        self.active_alpha, self.active_k = self.alpha, self.k
 
     def _hold(self, error, filtered, message):
         self._restart()
@@ -197,21 +278,30 @@ class TorqueController(_AdaptiveController):
                  theta_hat_initial=TORQUE['theta_hat_initial'],
                  theta_hat_min=TORQUE['theta_hat_min'], theta_hat_max=TORQUE['theta_hat_max'],
                  effort_limit=TORQUE['effort_limit'],
-                 max_inclination=TORQUE['max_inclination'], freeze_when_saturated=False):
+                 max_inclination=TORQUE['max_inclination'], freeze_when_saturated=False,
+                 settled_alpha=TORQUE['settled_alpha'], settled_k=TORQUE['settled_k'],
+                 settle_band=TORQUE['settle_band'], release_band=TORQUE['release_band'],
+                 settle_dwell=TORQUE['settle_dwell'], settle_filter=TORQUE['settle_filter']):
         super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
-                         effort_limit, max_inclination, freeze_when_saturated)
+                         effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
+                         settled_k, settle_band, release_band, settle_dwell, settle_filter)
 
     @staticmethod
     def _inputs(estimate):
         return estimate.theta, estimate.theta_dot, estimate.g_tilde
 
+    @staticmethod
+    def _error(theta, theta_dot, g_tilde):
+        return -theta, -theta_dot
+
     def _law(self, theta, theta_dot, g_tilde):
-        filtered = -theta_dot - self.alpha * theta
-        regressor = np.array([theta_dot, -g_tilde * math.sin(theta), -self.alpha * theta_dot])
+        alpha = self.active_alpha
+        filtered = -theta_dot - alpha * theta
+        regressor = np.array([theta_dot, -g_tilde * math.sin(theta), -alpha * theta_dot])
         return -theta, filtered, regressor, theta
 
     def _effort(self, theta_hat, regressor, filtered, *values):
-        return float(regressor @ theta_hat) + self.k * filtered
+        return float(regressor @ theta_hat) + self.active_k * filtered
 
 
 class AccelerationController(_AdaptiveController):
@@ -233,29 +323,38 @@ class AccelerationController(_AdaptiveController):
                  theta_hat_max=ACCELERATION['theta_hat_max'],
                  effort_limit=ACCELERATION['effort_limit'],
                  max_inclination=ACCELERATION['max_inclination'], gravity=9.81,
-                 freeze_when_saturated=False):
+                 freeze_when_saturated=False, settled_alpha=ACCELERATION['settled_alpha'],
+                 settled_k=ACCELERATION['settled_k'], settle_band=ACCELERATION['settle_band'],
+                 release_band=ACCELERATION['release_band'],
+                 settle_dwell=ACCELERATION['settle_dwell'],
+                 settle_filter=ACCELERATION['settle_filter']):
         if acceleration_target not in ACCELERATION_TARGETS:
             raise ValueError(f'acceleration_target must be one of {ACCELERATION_TARGETS}, '
                              f'got {acceleration_target!r}')
         self.acceleration_target = acceleration_target
         self.gravity = _positive_scalar('gravity', gravity, 0.0)
         super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
-                         effort_limit, max_inclination, freeze_when_saturated)
+                         effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
+                         settled_k, settle_band, release_band, settle_dwell, settle_filter)
 
     @staticmethod
     def _inputs(estimate):
         return estimate.theta, estimate.theta_dot, estimate.beta
 
+    def _error(self, theta, omega, beta):
+        return -(theta if self.acceleration_target == 'dea' else beta), -omega
+
     def _law(self, theta, omega, beta):
+        alpha = self.active_alpha
         angle = theta if self.acceleration_target == 'dea' else beta
-        filtered = -omega - self.alpha * angle
+        filtered = -omega - alpha * angle
         s, c = math.sin(beta), math.cos(beta)
-        regressor = np.array([omega, -self.alpha * omega, -self.gravity * s,
-                              ((omega + filtered) * c - self.alpha * s) * s * omega])
+        regressor = np.array([omega, -alpha * omega, -self.gravity * s,
+                              ((omega + filtered) * c - alpha * s) * s * omega])
         return -angle, filtered, regressor, beta
 
     def _effort(self, theta_hat, regressor, filtered, theta, omega, beta):
-        return -(float(regressor @ theta_hat) + self.k * filtered) / math.cos(beta)
+        return -(float(regressor @ theta_hat) + self.active_k * filtered) / math.cos(beta)
 
 
 def make_controller(mode, acceleration_target='dea', **params):

@@ -5,7 +5,8 @@ The vdi_controller node's parameters and what they build (ROS-free).
 the harness twin of a ROS run and the analysis tools resolve parameter files against it.
 
 The contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
-effort_limit, max_inclination) are those of the active mode. Each mode also has a preset,
+effort_limit, max_inclination, and the settled gain set settled_alpha, settled_k, settle_band,
+release_band, settle_dwell, settle_filter) are those of the active mode. Each mode also has a preset,
 `torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at start-up a flat parameter that
 is not given takes the start-up mode's preset.
 """
@@ -35,6 +36,18 @@ MODE_PARAMETERS = {
                      0.0, 1e7),
     'max_inclination': ('rad, < pi/2: beyond this |theta| (torque mode) or |beta| '
                         '(acceleration mode) the controller latches FALLEN', 0.0, math.pi / 2),
+    'settled_alpha': ('alpha once the loop has settled (settle_band, settle_dwell), 0 or > 0.5; '
+                      '0: alpha throughout', 0.0, 1e4),
+    'settled_k': ('k once the loop has settled, 0 or > 0.5; 0: k throughout (both 0: no '
+                  'schedule, fixed gains)', 0.0, 1e6),
+    'settle_band': ('rad: the law takes the settled gains once the filtered error has stayed '
+                    'within it for settle_dwell', 0.0, math.pi / 2),
+    'release_band': ('rad, > settle_band: a filtered error beyond it returns the law to alpha '
+                     'and k at once', 0.0, math.pi / 2),
+    'settle_dwell': ('s the filtered error must stay within settle_band', 0.0, 60.0),
+    'settle_filter': ('s, time constant of the complementary filter (the rate predicts, the '
+                      'error corrects) the schedule watches the error through; 0: the raw '
+                      'error', 0.0, 10.0),
 }
 # A change of any of these rebuilds the pure controller (the adaptation restarts).
 LAW_PARAMETERS = ('mode', 'acceleration_target', 'gravity', *MODE_PARAMETERS)

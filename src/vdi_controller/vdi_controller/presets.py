@@ -8,18 +8,26 @@ project's bounds and limits to the same gains (test/test_parameter_sources.py ch
 
 import math
 
+# No settled gains (the paper's fixed gains), and the bands, dwell and filter a settled gain set
+# uses (adaptive module docstring): the filtered error's noise is 0.0029 rad (0.16 deg) on the
+# closed form at 100 Hz, so within 0.01 rad the loop has settled and beyond 0.02 rad (7
+# sigma) it is disturbed.
+NO_SCHEDULE = {
+    'settled_alpha': 0.0, 'settled_k': 0.0, 'settle_band': 0.01, 'release_band': 0.02,
+    'settle_dwell': 0.3, 'settle_filter': 0.1,
+}
 # The paper's laws as printed (signs corrected): its gains, no bounds, no limit. The pure
 # controllers default to these.
 PAPER = {
     'torque': {
         'alpha': 4.0, 'k': 2.0, 'gamma': [1000.0] * 3, 'theta_hat_initial': [0.0] * 3,
         'theta_hat_min': [-math.inf] * 3, 'theta_hat_max': [math.inf] * 3,
-        'effort_limit': math.inf, 'max_inclination': math.radians(75.0),
+        'effort_limit': math.inf, 'max_inclination': math.radians(75.0), **NO_SCHEDULE,
     },
     'acceleration': {
         'alpha': 1.0, 'k': 4.0, 'gamma': [25.0] * 4, 'theta_hat_initial': [0.0] * 4,
         'theta_hat_min': [-math.inf] * 4, 'theta_hat_max': [math.inf] * 4,
-        'effort_limit': math.inf, 'max_inclination': math.radians(75.0),
+        'effort_limit': math.inf, 'max_inclination': math.radians(75.0), **NO_SCHEDULE,
     },
 }
 # What the node runs with: the paper's gains, projection bounds around the default plant's
