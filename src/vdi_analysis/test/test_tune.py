@@ -20,6 +20,7 @@ from vdi_controller.adaptive import true_parameters
 from vdi_controller.parameters import CONTROLLER_SCHEMA
 from vdi_controller.presets import PRESETS
 from vdi_sim.plant import PlantParams
+import yaml
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
@@ -44,11 +45,10 @@ def test_equivalent_plant_has_the_parameters():
 
 def test_second_run_with_tuned_gains_on_held_out_plants():
     # Issue 14: identify from one recovery (the node's preset, 1000 N m), tune for 600 N m, then
-    # a second run on the true plant with a seed tune did not use: from 10 deg settle <= 1.0 s
-    # and peak <= 600 N m; from 45 deg recovered within 1000 N m. The steady RMS must be no
-    # worse than today's (the preset at 600 N m on the same plant and seed), tune's criterion;
-    # the issue's 0.10 deg is missed by fixed gains on the closed form (tune's docstring: the
-    # bound is 0.104 deg at the settle needed; measured here 0.086-0.131 deg).
+    # a second run on the true plant with a seed tune did not use: from 10 deg settle <= 1.0 s,
+    # peak <= 600 N m and steady RMS <= 0.10 deg (closed form) on every plant; from 45 deg
+    # recovered within 1000 N m. Fixed gains cannot meet the RMS with that settle (tune's
+    # docstring: >= 0.104 deg); the settled gain set tune adds is what meets it.
     plants = [PlantParams()] + held_out_plants(5, seed=14)
     for i, plant in enumerate(plants):
         first = run_closed_loop(Scenario(initial_beta=math.radians(10.0), plant=plant,
@@ -61,15 +61,13 @@ def test_second_run_with_tuned_gains_on_held_out_plants():
         second = run_batch([
             Scenario(initial_beta=math.radians(10.0), plant=plant, seed=seed,
                      controller=best.controller),
-            Scenario(initial_beta=math.radians(10.0), plant=plant, seed=seed,
-                     controller={**PRESET, 'effort_limit': 600.0}),
             Scenario(initial_beta=math.radians(45.0), plant=plant, seed=seed,
                      controller={**best.controller, 'effort_limit': 1000.0})], traces=False)
         assert second.settle_time[0] <= 1.0, i
         assert second.peak_effort[0] <= 600.0
-        assert second.steady_rms[0] <= second.steady_rms[1], i
-        assert not second.fell[2] and math.isfinite(second.settle_time[2])
-        assert second.peak_effort[2] <= 1000.0
+        assert second.steady_rms[0] <= math.radians(0.10), i
+        assert not second.fell[1] and math.isfinite(second.settle_time[1])
+        assert second.peak_effort[1] <= 1000.0
 
 
 def test_command_line_writes_a_parameter_file(tmp_path):
@@ -87,6 +85,11 @@ def test_command_line_writes_a_parameter_file(tmp_path):
     assert values['effort_limit'] == 600.0
     assert values['theta_hat_initial'] == pytest.approx(load_model(learned))
     assert values['k'] == values['torque.k'] != PRESET['k']
+    # The file carries the settled gain set too (0 when fixed gains won).
+    written = yaml.safe_load(tuned.read_text())['/**/vdi_controller']['ros__parameters']
+    for name in ('settled_alpha', 'settled_k', 'settle_band', 'release_band', 'settle_dwell',
+                 'settle_filter'):
+        assert written[name] == written['torque'][name] == values[f'torque.{name}'], name
 
 
 def test_help(capsys):

@@ -50,6 +50,14 @@ ALPHAS = (3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 8.0)
 RATES = (3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 20.0, 40.0)   # k / I_O in 1/s
 GAMMAS = (0.0, 30.0)
 BOX_WIDTHS = (0.2,)
+# The settled gain set: alpha >= 1 bounds the offset b / alpha a gyro bias b gives; k / I_O
+# <= 40 (0.4 a sample at 100 Hz) keeps the fast pole well inside the sampled loop's reach.
+SETTLED_ALPHAS = (1.0, 1.5, 2.0)
+SETTLED_RATES = (20.0, 40.0)
+SETTLED_SEARCHED = 8            # fastest-settling fixed gains given a settled set each
+DEFAULT_MAX_STEADY_RMS = math.radians(0.10)    # issue 14's budget
+SCHEDULE_NAMES = ('settled_alpha', 'settled_k', 'settle_band', 'release_band', 'settle_dwell',
+                  'settle_filter')
 IDENTIFIED_SPREAD = 0.02        # relative, m r_C and I_O
 DAMPING_SPREAD = 2.0            # N m s/rad
 TORQUE_PRESET = PRESETS['torque']
@@ -107,6 +115,13 @@ def candidate_gains(theta):
     return grid
 
 
+def settled_gains(controller):
+    """Return the controller with each settled gain set of the grid (the bands the presets')."""
+    inertia = controller['theta_hat_initial'][2]
+    return [{**controller, 'settled_alpha': alpha, 'settled_k': rate * inertia}
+            for alpha, rate in itertools.product(SETTLED_ALPHAS, SETTLED_RATES)]
+
+
 def evaluate(controllers, theta, effort_limit, large_angle, large_limit, seeds, duration=10.0,
              workers=1, progress=None):
     """Return a Candidate (unranked) per controller dict, from batch runs."""
@@ -134,24 +149,38 @@ def evaluate(controllers, theta, effort_limit, large_angle, large_limit, seeds, 
     return results
 
 
+def runs(theta, seeds):
+    """Return how many runs tune makes for Θ with that many seeds (for a progress bar)."""
+    fixed = len(candidate_gains(theta)) + 1
+    return (fixed + SETTLED_SEARCHED * len(SETTLED_ALPHAS) * len(SETTLED_RATES)) * 2 * 3 * seeds
+
+
 def tune(theta, effort_limit, large_angle=math.radians(45.0), large_limit=1000.0,
-         seeds=(0, 1), max_steady_rms=None, settle_target=None, workers=1, progress=None):
+         seeds=(0, 1), max_steady_rms=DEFAULT_MAX_STEADY_RMS, settle_target=None, workers=1,
+         progress=None):
     """
     Return (best Candidate or None, today's Candidate, all candidates) for Θ.
 
-    max_steady_rms (rad): the budget of the mean steady RMS; None for today's (the preset).
+    The fixed gains of the grid first; then the SETTLED_SEARCHED fastest of them that settle
+    every run (within settle_target if given) with each settled gain set of the grid.
+    max_steady_rms (rad): the budget of the mean steady RMS (issue 14's 0.10° by default).
     settle_target (s): instead of the fastest settle, the lowest RMS among the candidates that
     settle within it.
     """
     today = {name: TORQUE_PRESET[name] for name in (
         'alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
         'max_inclination')}
-    grid = candidate_gains(theta)
-    figures = evaluate([today] + grid, theta, effort_limit, large_angle, large_limit, seeds,
-                       workers=workers, progress=progress)
+    figures = evaluate([today] + candidate_gains(theta), theta, effort_limit, large_angle,
+                       large_limit, seeds, workers=workers, progress=progress)
     baseline, candidates = figures[0], figures[1:]
-    budget = baseline.steady_rms_mean if max_steady_rms is None else max_steady_rms
-    qualified = [c for c in candidates if c.qualifies and c.steady_rms_mean <= budget]
+    fastest = sorted((c for c in candidates if c.qualifies and
+                      (settle_target is None or c.settle_max <= settle_target)),
+                     key=lambda c: (c.settle_max, c.steady_rms_mean))[:SETTLED_SEARCHED]
+    if fastest:
+        settled = [gains for c in fastest for gains in settled_gains(c.controller)]
+        candidates += evaluate(settled, theta, effort_limit, large_angle, large_limit, seeds,
+                               workers=workers, progress=progress)
+    qualified = [c for c in candidates if c.qualifies and c.steady_rms_mean <= max_steady_rms]
     if settle_target is None:
         best = min(qualified, key=lambda c: (c.settle_max, c.steady_rms_mean), default=None)
     else:
@@ -173,8 +202,20 @@ def load_model(path):
 def tuned_parameters(candidate):
     """Return the parameter file's mapping of the candidate (torque preset and flat gains)."""
     names = ('alpha', 'k', 'gamma', 'theta_hat_initial', 'theta_hat_min', 'theta_hat_max',
-             'effort_limit')
-    return mode_parameter_document('torque', {name: candidate.controller[name] for name in names})
+             'effort_limit', *SCHEDULE_NAMES)
+    return mode_parameter_document('torque', {
+        name: candidate.controller.get(name, TORQUE_PRESET[name]) for name in names})
+
+
+def gains_text(controller):
+    """Return the searched gains of a controller dict as text."""
+    inertia = controller['theta_hat_initial'][2]
+    text = (f'alpha {controller["alpha"]:g}, k {controller["k"]:.0f} '
+            f'({controller["k"] / inertia:g} I_O), gamma {controller["gamma"][0]:g}')
+    if controller.get('settled_alpha') or controller.get('settled_k'):
+        text += (f'; settled alpha {controller["settled_alpha"]:g}, k '
+                 f'{controller["settled_k"]:.0f} ({controller["settled_k"] / inertia:g} I_O)')
+    return text
 
 
 def figures_line(label, candidate):
@@ -196,8 +237,9 @@ def build_parser():
     parser.add_argument('--large-limit', type=float, default=1000.0,
                         help='N m, effort limit of the large-angle runs (default 1000)')
     parser.add_argument('--seeds', type=int, default=2, help='seeds per plant (default 2)')
-    parser.add_argument('--max-steady-rms', type=float, default=None,
-                        help="deg, budget of the mean steady RMS (default: today's preset)")
+    parser.add_argument('--max-steady-rms', type=float,
+                        default=math.degrees(DEFAULT_MAX_STEADY_RMS),
+                        help='deg, budget of the mean steady RMS (default 0.10, issue 14)')
     parser.add_argument('--settle-target', type=float, default=None,
                         help='s: the lowest steady RMS among gains settling within it, instead '
                              'of the fastest settle')
@@ -216,19 +258,17 @@ def main(argv=None):
     except (OSError, ValueError) as error:
         print(f'tune: {error}', file=sys.stderr)
         return 2
-    budget = None if args.max_steady_rms is None else math.radians(args.max_steady_rms)
-    runs = (len(candidate_gains(theta)) + 1) * 2 * 3 * args.seeds
-    with tqdm(total=runs, unit='run', disable=None) as progress:
+    with tqdm(total=runs(theta, args.seeds), unit='run', disable=None) as progress:
         best, baseline, _ = tune(theta, args.effort_limit, math.radians(args.large_angle),
-                                 args.large_limit, tuple(range(args.seeds)), budget,
-                                 args.settle_target, args.workers, progress)
+                                 args.large_limit, tuple(range(args.seeds)),
+                                 math.radians(args.max_steady_rms), args.settle_target,
+                                 args.workers, progress)
     print(figures_line("today's preset", baseline))
     if best is None:
         print('tune: no gains of the grid settle every run within the steady RMS budget',
               file=sys.stderr)
         return 2
-    print(figures_line(f'tuned alpha {best.controller["alpha"]:g}, k {best.controller["k"]:.0f}, '
-                       f'gamma {best.controller["gamma"][0]:g}', best))
+    print(figures_line(f'tuned {gains_text(best.controller)}', best))
     with open(args.output, 'w') as stream:
         stream.write(f'# tune: gains for Theta = {theta}, effort limit {args.effort_limit:g} N m; '
                      'load after config/vdi.yaml\n')
