@@ -78,7 +78,7 @@ def test_twenty_random_scenarios_equal_the_scalar_harness():
 
 
 def scheduled(scenario, settle_filter):
-    """The scenario with a settled gain set whose bands a 3 s run enters and leaves."""
+    """Return the scenario with a settled gain set whose bands a 4 s run enters and leaves."""
     controller = {**scenario.controller, 'settled_alpha': 1.5, 'settle_band': math.radians(1.5),
                   'release_band': math.radians(3.0), 'settle_dwell': 0.2,
                   'settle_filter': settle_filter}

@@ -262,3 +262,124 @@ def test_reset_restores_the_initial_estimate():
     assert controller.theta_hat != (1.0, 2.0, 3.0)
     controller.reset()
     assert controller.theta_hat == (1.0, 2.0, 3.0)
+
+
+# The settled gain set. A raw-error schedule (settle_filter 0) unless the test is the filter's.
+SCHEDULE = {'gamma': [0.0] * 3, 'theta_hat_initial': [2.0, 106.0, 156.0], 'alpha': 4.0,
+            'k': 800.0, 'settled_alpha': 1.5, 'settled_k': 3000.0, 'settle_band': 0.01,
+            'release_band': 0.02, 'settle_dwell': 0.3, 'settle_filter': 0.0}
+
+
+def torque_effort(sample, alpha, k, theta_hat=(2.0, 106.0, 156.0)):
+    """Return the torque law of spec section 5 with these gains, written out."""
+    r = -sample.theta_dot - alpha * sample.theta
+    y = np.array([sample.theta_dot, -sample.g_tilde * math.sin(sample.theta),
+                  -alpha * sample.theta_dot])
+    return float(y @ np.array(theta_hat)) + k * r
+
+
+def run(controller, thetas, start=0.0, dt=0.01):
+    """Answer samples theta_i at rest, t = start + i dt; return the (settled, output) pairs."""
+    answers = []
+    for i, theta in enumerate(thetas):
+        out = controller.update(start + i * dt, Sample(theta=theta, theta_dot=0.0))
+        answers.append((controller.settled, out))
+    return answers
+
+
+def test_schedule_switches_after_the_dwell_and_back_beyond_the_release_band():
+    controller = TorqueController(**SCHEDULE)
+    # Inside the band from t = 0: settled from the first sample at least 0.3 s later (t =
+    # 0.30 up to the rounding of 30 * 0.01, so sample 30 or 31), on the settled gains.
+    answers = run(controller, [0.005] * 40)
+    switch = [settled for settled, _ in answers].index(True)
+    assert switch in (30, 31) and all(settled for settled, _ in answers[switch:])
+    for i, (settled, out) in enumerate(answers):
+        gains = (1.5, 3000.0) if settled else (4.0, 800.0)
+        assert out.effort == torque_effort(Sample(0.005, 0.0), *gains), i
+    # Between the bands it stays settled (hysteresis); beyond the release band the transient
+    # gains return in the same sample; back in the band the dwell starts again.
+    answers = run(controller, [0.015, -0.019, 0.021, 0.0, 0.0], start=0.4)
+    assert [settled for settled, _ in answers] == [True, True, False, False, False]
+    assert answers[2][1].effort == torque_effort(Sample(0.021, 0.0), 4.0, 800.0)
+    answers = run(controller, [0.0] * 35, start=0.45)
+    switch = 0.45 + 0.01 * [settled for settled, _ in answers].index(True)
+    assert 0.73 - 1e-9 <= switch <= 0.74 + 1e-9   # in the band since t = 0.43
+
+
+def test_schedule_restarts_with_the_time_reference():
+    for interruption in (None, Sample(math.nan, 0.0)):
+        controller = TorqueController(**SCHEDULE)
+        run(controller, [0.0] * 40)
+        assert controller.settled
+        assert controller.update(0.4, interruption).status == STATUS_HOLD
+        assert not controller.settled
+        assert [settled for settled, _ in run(controller, [0.0] * 35, start=0.41)].index(
+            True) in (30, 31)
+    controller = TorqueController(**SCHEDULE)
+    run(controller, [0.0] * 40)
+    controller.reset()
+    assert not controller.settled
+
+
+def test_schedule_off_or_never_settled_is_the_fixed_law_bit_for_bit():
+    # Off (both settled gains 0), settled gains equal to the transient ones, and a band no
+    # sample enters: every output equals the fixed-gain controller's exactly.
+    fixed = {**SCHEDULE, 'gamma': [10.0, 20.0, 30.0], 'settled_alpha': 0.0, 'settled_k': 0.0}
+    variants = [{}, {'settled_alpha': 4.0, 'settled_k': 800.0},
+                {'settled_alpha': 1.5, 'settled_k': 3000.0, 'settle_band': 1e-9}]
+    samples = random_samples(60, seed=4)
+    reference = TorqueController(**fixed)
+    expected = [reference.update(0.01 * i, s) for i, s in enumerate(samples)]
+    for variant in variants:
+        controller = TorqueController(**{**fixed, **variant})
+        assert [controller.update(0.01 * i, s) for i, s in enumerate(samples)] == expected
+        assert not controller.settled
+    assert not TorqueController(**fixed).scheduled
+
+
+def test_schedule_filter_has_no_lag_and_removes_the_noise():
+    # The complementary filter follows a ramp whose rate the law is given without lag: the
+    # release comes at the first sample beyond the band, as with the raw error.
+    controller = TorqueController(**{**SCHEDULE, 'settle_filter': 0.1})
+    run(controller, [0.0] * 40)
+    # theta = 0.15 (t - 0.39): the rate of each sample is that of the interval ending there.
+    ramp = [Sample(theta=0.0015 * (i + 1), theta_dot=0.15) for i in range(30)]
+    settled = []
+    for i, sample in enumerate(ramp):
+        controller.update(0.4 + 0.01 * i, sample)
+        settled.append(controller.settled)
+    assert settled.index(False) == 13   # theta 0.0195, then 0.021 > 0.02
+    # White noise of sigma = settle_band at rest: the raw error leaves the band in a third of
+    # the samples and never settles; filtered (sigma * sqrt(dt / (2 tau - dt)) = 0.23 sigma,
+    # a 4.4 sigma band) it settles after the dwell and stays.
+    noise = np.random.default_rng(5).normal(0.0, 0.01, 300)
+    raw = TorqueController(**SCHEDULE)
+    assert not any(settled for settled, _ in run(raw, noise))
+    filtered = TorqueController(**{**SCHEDULE, 'settle_filter': 0.1})
+    states = [settled for settled, _ in run(filtered, noise)]
+    assert 30 <= states.index(True) <= 60 and all(states[states.index(True):])
+
+
+def test_acceleration_mode_shares_the_schedule():
+    controller = AccelerationController('upright', gamma=[0.0] * 4, settled_alpha=2.0,
+                                        settle_filter=0.0)
+    outputs = [controller.update(0.01 * i, Sample(theta=0.0, theta_dot=0.002, beta=0.005))
+               for i in range(40)]
+    assert controller.settled
+    assert outputs[0].filtered_error == -0.002 - 1.0 * 0.005
+    assert outputs[-1].filtered_error == -0.002 - 2.0 * 0.005
+
+
+@pytest.mark.parametrize('params, name', [
+    ({'settled_alpha': 0.5}, 'settled_alpha'),
+    ({'settled_k': -1.0}, 'settled_k'),
+    ({'settled_k': math.inf}, 'settled_k'),
+    ({'release_band': 0.01}, 'release_band'),
+    ({'settle_band': 0.0}, 'settle_band'),
+    ({'settle_dwell': -0.1}, 'settle_dwell'),
+    ({'settle_filter': math.nan}, 'settle_filter'),
+])
+def test_invalid_schedule_parameters_are_named(params, name):
+    with pytest.raises(ValueError, match=name):
+        TorqueController(**{**SCHEDULE, **params})

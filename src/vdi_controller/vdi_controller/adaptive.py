@@ -95,14 +95,15 @@ class ControlOutput:
         return self.status == STATUS_FALLEN
 
 
-def _positive_scalar(name, value, minimum, allow_inf=False):
+def _positive_scalar(name, value, minimum, allow_inf=False, inclusive=False):
     try:
         value = float(value)
     except (TypeError, ValueError):
         raise ValueError(f'{name} must be a number, got {value!r}') from None
-    if math.isnan(value) or (math.isinf(value) and not allow_inf) or value <= minimum:
-        raise ValueError(f'{name} must be > {minimum}{" or inf" if allow_inf else ""}, '
-                         f'got {value}')
+    below = value < minimum if inclusive else value <= minimum
+    if math.isnan(value) or (math.isinf(value) and not allow_inf) or below:
+        raise ValueError(f'{name} must be {">=" if inclusive else ">"} {minimum}'
+                         f'{" or inf" if allow_inf else ""}, got {value}')
     return value
 
 
@@ -148,8 +149,9 @@ class _AdaptiveController:
         if self.release_band <= self.settle_band:
             raise ValueError(f'release_band must be > settle_band, got {self.release_band} '
                              f'<= {self.settle_band}')
-        self.settle_dwell = _positive_scalar('settle_dwell', settle_dwell, -1.0)
-        self.settle_filter = _positive_scalar('settle_filter', settle_filter, -1.0)
+        self.settle_dwell = _positive_scalar('settle_dwell', settle_dwell, 0.0, inclusive=True)
+        self.settle_filter = _positive_scalar('settle_filter', settle_filter, 0.0,
+                                              inclusive=True)
         self.gamma = _parameter_vector('gamma', gamma, self.size)
         if (self.gamma < 0).any():
             raise ValueError(f'gamma must be >= 0, got {list(self.gamma)}')

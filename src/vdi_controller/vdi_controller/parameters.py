@@ -5,10 +5,10 @@ The vdi_controller node's parameters and what they build (ROS-free).
 the harness twin of a ROS run and the analysis tools resolve parameter files against it.
 
 The contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
-effort_limit, max_inclination, and the settled gain set settled_alpha, settled_k, settle_band,
-release_band, settle_dwell, settle_filter) are those of the active mode. Each mode also has a preset,
-`torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at start-up a flat parameter that
-is not given takes the start-up mode's preset.
+effort_limit, max_inclination) and those of the settled gain set (settled_alpha, settled_k,
+settle_band, release_band, settle_dwell, settle_filter) are the active mode's. Each mode also
+has a preset, `torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at start-up a flat
+parameter that is not given takes the start-up mode's preset.
 """
 
 import functools
