@@ -13,12 +13,17 @@ I_O ±2 % the opposite ways, K_d ∓2 N m s/rad), `--seeds` seeds each:
   over the second half (the mean);
 * from `--large-angle` (45°) with `--large-limit` (1000 N m): it must recover (settle) on all.
 
+Then the fastest of those fixed gains (SETTLED_SEARCHED, within `--settle-target` if given) run
+again with each settled gain set of a second grid (settled_alpha, settled_k = rate · I_O; the
+bands, dwell and filter of the preset): the law drops to them once the loop has settled and
+returns at once when the error grows (vdi_controller.adaptive).
+
 A candidate qualifies when every run settles and its mean steady RMS is at most the budget:
-`--max-steady-rms`, by default today's, i.e. the same runs with the node's torque preset. Of
-those the fastest settle wins (then the lower RMS); with `--settle-target` the lowest RMS of
-those that settle within it. The output sets the torque preset (alpha, k,
-gamma, theta_hat_initial, theta_hat_min, theta_hat_max, effort_limit) of /**/vdi_controller;
-load it after config/vdi.yaml.
+`--max-steady-rms`, by default issue 14's 0.10° (the node's preset on the same runs is printed
+alongside). Of those the fastest settle wins (then the lower RMS); with `--settle-target` the
+lowest RMS of those that settle within it. The output sets the torque preset (alpha, k, gamma,
+theta_hat_initial, theta_hat_min, theta_hat_max, effort_limit and the settled gain set, 0 when
+fixed gains won) of /**/vdi_controller; load it after config/vdi.yaml.
 
 What the gains can do. Linearized with Θ̂ = Θ the loop is I_O θ̈ = −K θ_m − B θ̇ + m r_C g θ
 with K = m r_C g + k α, B = k + α I_O, θ_m = θ + n and n the closed form's white noise
@@ -27,8 +32,12 @@ variance of θ is σ_θ² dt (K / I_O)² / (2 a b (a + b)) for poles a, b: at le
 σ_θ² dt a / 2 · (K / (K − m r_C g))² for the slower pole a, whatever the faster. Settling from 10°
 into 0.5° within 1.0 s at 600 N m needs a ≈ 4 (the saturated start takes ~0.2 s; measured
 0.93-0.97 s at α = 4, 1.03-1.08 s at 3.5), so RMS ≥ 0.735° √(4 · 0.01 / 2) = 0.104° for any
-fixed gains on the closed form (measured mean 0.109-0.113°). A steady RMS of 0.10° with that
-settle needs gains that drop once settled, or a quieter θ (the fused estimator).
+fixed gains on the closed form (measured mean 0.109-0.113°). The bound is for fixed gains: the
+settled set keeps the transient's settle and lowers the slow pole to settled_alpha (k / I_O
+stays large), so RMS ≈ 0.735° √(a dt / 2) = 0.052° at a = 1 (measured on held-out plants:
+mean 0.056°, 0.03-0.08° a run, one of 24 at 0.12°: a 5 s window of a 1 s loop is short). A rate noise σ_ω that the angle does not share passes through 1 / (s + α) instead,
+σ_ω √(dt / (2 α)): with the fused estimator, whose θ is quiet, that term dominates and the
+settled set adds RMS, so it is a closed-form choice.
 """
 
 import argparse

@@ -27,8 +27,8 @@ Both controllers share one sampled-data scheme:
   1500 N m, 60 s: m r_C estimate 1.4e3 and 3 % of the samples saturated with it, 9.4e3 and 17 %
   without), so it is offered, off by default. With it, a sample whose adapted effort would be
   clipped keeps the previous theta_hat.
-* Settled gains (off by default): with ``settled_alpha`` or ``settled_k`` set (0 keeps that gain),
-  the law runs on the settled gains once the error has stayed within ``settle_band`` for
+* Settled gains (off by default): with ``settled_alpha`` or ``settled_k`` set (0 keeps that
+  gain), the law runs on the settled gains once the error has stayed within ``settle_band`` for
   ``settle_dwell``, and on alpha, k again at once when it leaves ``release_band`` (> settle_band;
   the hysteresis). It watches e through a complementary filter of time constant
   ``settle_filter``: e_f <- p + (dt / settle_filter) (e - p), p = e_f + de/dt dt, with the law's
@@ -42,12 +42,15 @@ Both controllers share one sampled-data scheme:
   r = de/dt + alpha e: a switch makes r jump by (delta alpha) e and V by
   I_O (delta alpha) e (r + (delta alpha) e / 2), small because it happens with |e_f| within a
   band of a degree; the dwell and the hysteresis make the switches finite in any finite time,
-  so V stays bounded and decreases between them. A ramp of alpha would keep V continuous only
-  with alpha-dot e in the regressor, an effort of I_O (delta alpha) e / ramp time; releasing
-  needs the transient gains at once, so alpha steps. The schedule restarts (transient gains,
-  filter cleared) with the time reference: on ``reset()``, a hold, a fall, or a time that goes
-  backwards. The same scheme serves both modes (the acceleration 'upright' law has the same V;
-  the 'dea' law has no proof either way).
+  so V stays bounded and does not increase between them. A ramp of alpha would keep V
+  continuous only with alpha-dot e in the regressor, an effort of I_O (delta alpha) e / ramp
+  time; releasing needs the transient gains at once, so alpha steps. Costs: a rate bias b moves
+  the settled equilibrium by about b / settled_alpha, and rate noise that the angle does not
+  share passes through 1 / (s + alpha), so with a quiet angle (the fused estimator) the settled
+  set adds noise; it pays on the closed form, whose angle noise dominates. The schedule
+  restarts (transient gains, filter cleared) on ``reset()``, a hold, a fall and a time that
+  goes backwards. The same scheme serves both modes (the acceleration 'upright' law has the
+  same V; the 'dea' law has no proof either way).
 * Fall: once the watched angle (theta in torque mode, beta in acceleration mode, where
   cos(beta) -> 0 makes the base force useless) exceeds max_inclination the controller latches
   STATUS_FALLEN with zero effort until ``reset()``.
