@@ -36,9 +36,10 @@ fixed gains on the closed form (measured mean 0.109-0.113°). The bound is for f
 settled set keeps the transient's settle and lowers the slow pole to settled_alpha (k / I_O
 stays large), so RMS ≈ 0.735° √(a dt / 2) = 0.052° at a = 1 (measured on held-out plants:
 mean 0.056°, 0.03-0.08° a run, one of 24 at 0.12°: a 5 s window of a 1 s loop is short).
-A rate noise σ_ω that the angle does not share passes through 1 / (s + α) instead,
-σ_ω √(dt / (2 α)): with the fused estimator, whose θ is quiet, that term dominates and the
-settled set adds RMS, so it is a closed-form choice.
+With the fused estimator, whose θ is quiet, the gyro's noise dominates instead and a small α
+passes more of it (rate noise not shared by θ reaches θ through 1 / (s + α), at least
+σ_ω √(dt / (2 α))): the settled set adds RMS there (0.013-0.018° → 0.016-0.032° measured on the
+default plant), so it is a closed-form choice.
 """
 
 import argparse

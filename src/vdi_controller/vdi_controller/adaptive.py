@@ -45,9 +45,10 @@ Both controllers share one sampled-data scheme:
   so V stays bounded and does not increase between them. A ramp of alpha would keep V
   continuous only with alpha-dot e in the regressor, an effort of I_O (delta alpha) e / ramp
   time; releasing needs the transient gains at once, so alpha steps. Costs: a rate bias b moves
-  the settled equilibrium by about b / settled_alpha, and rate noise that the angle does not
-  share passes through 1 / (s + alpha), so with a quiet angle (the fused estimator) the settled
-  set adds noise; it pays on the closed form, whose angle noise dominates. The schedule
+  the settled equilibrium by about b / settled_alpha; with a quiet angle (the fused estimator)
+  the gyro's noise dominates, and a small alpha passes more of it (measured: steady RMS
+  0.013-0.018 deg -> 0.016-0.032 deg, no change without gyro noise). It pays on the closed
+  form, whose angle noise dominates. The schedule
   restarts (transient gains, filter cleared) on ``reset()``, a hold, a fall and a time that
   goes backwards. The same scheme serves both modes (the acceleration 'upright' law has the
   same V; the 'dea' law has no proof either way).
