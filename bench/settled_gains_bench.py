@@ -69,8 +69,9 @@ def second_runs(plant, i, controller, fused):
 def update_cost(controller):
     """Return the mean time of one TorqueController.update (s) on settled-loop samples."""
     noise = np.random.default_rng(0).normal(0.0, 0.005, 1000)
-    samples = [types.SimpleNamespace(status=0, theta=x, theta_dot=0.0, g_tilde=9.81)
-               for x in noise]
+    # the closed form's reported sd (0.735 deg): the schedule's gate is open
+    samples = [types.SimpleNamespace(status=0, theta=x, theta_dot=0.0, g_tilde=9.81,
+                                     theta_variance=math.radians(0.735) ** 2) for x in noise]
     law = TorqueController(**controller)
 
     def answer_all():

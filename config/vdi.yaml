@@ -97,6 +97,17 @@
     theta_hat_max: [100.0, 1000.0, 2000.0]
     effort_limit: 1000.0       # N m (torque) or N (acceleration)
     max_inclination: 1.2       # rad, < pi/2, on |theta| (torque), |beta| (accel.): FALLEN to reset
+    # Settled gain set (off: settled_alpha = settled_k = 0): once the filtered error has stayed
+    # within settle_band for settle_dwell the law runs on settled_alpha / settled_k, and on
+    # alpha / k again beyond release_band; only while the estimate's sd of the watched angle is
+    # at least settle_min_sd (the closed form's 0.74 deg, not the fused 0.02 deg). tune sets it.
+    settled_alpha: 0.0         # 0 or > 0.5; 0: alpha throughout
+    settled_k: 0.0             # 0 or > 0.5; 0: k throughout
+    settle_band: 0.01          # rad
+    release_band: 0.02         # rad, > settle_band
+    settle_dwell: 0.3          # s
+    settle_filter: 0.1         # s, complementary filter of the watched error; 0: raw
+    settle_min_sd: 0.0017453292519943296    # rad (0.1 deg); 0: always
     input_timeout: 0.1         # s of node time without a usable inclination: STALE_INPUT, effort 0
     enabled: true              # false: HOLD, effort 0
     forward_command_topic: ''  # e.g. /effort_controller/commands (ros2_control); empty: off
@@ -113,6 +124,13 @@
       theta_hat_max: [100.0, 1000.0, 2000.0]
       effort_limit: 1000.0     # N m
       max_inclination: 1.2     # rad, on theta
+      settled_alpha: 0.0
+      settled_k: 0.0
+      settle_band: 0.01
+      release_band: 0.02
+      settle_dwell: 0.3
+      settle_filter: 0.1
+      settle_min_sd: 0.0017453292519943296
     acceleration:              # section 6; theta_hat = [K_d/r_C, I_C/r_C, m, m r_C]
       alpha: 1.0
       k: 4.0
@@ -122,3 +140,10 @@
       theta_hat_max: [50.0, 500.0, 1000.0, 1000.0]
       effort_limit: 5000.0     # N
       max_inclination: 1.3     # rad, on beta (the DEA target settles near 0.9)
+      settled_alpha: 0.0
+      settled_k: 0.0
+      settle_band: 0.01
+      release_band: 0.02
+      settle_dwell: 0.3
+      settle_filter: 0.1
+      settle_min_sd: 0.0017453292519943296

@@ -66,7 +66,7 @@ def test_twenty_random_scenarios_equal_the_scalar_harness():
     sway = make_profile('sine', amplitude=1.0, period=2.0)
     torque[2:5] = [replace(s, base_profile=sway) for s in torque[2:5]]
     acceleration = random_scenarios('acceleration', 6, seed=8)
-    for scenarios, skip in ((torque, ('beta', 'phi')), (acceleration, ())):
+    for scenarios, skip in ((torque, ('beta', 'phi', 'beta_variance')), (acceleration, ())):
         batch = run_batch(scenarios)
         for i, scenario in enumerate(scenarios):
             assert_same(batch.result(i), run_closed_loop(scenario), skip)
@@ -105,17 +105,22 @@ def test_settled_gain_sets_equal_the_scalar_harness():
     torque = [scheduled(s, f) for s, f in zip(random_scenarios('torque', 4, seed=11),
                                               (0.1, 0.0, 0.1, 0.05))]
     torque[2:] = [replace(s, base_profile=step) for s in torque[2:]]
-    acceleration = [scheduled(replace(s, controller={**s.controller,
-                                                     'acceleration_target': 'upright'}), 0.1)
-                    for s in random_scenarios('acceleration', 2, seed=12)]
-    for scenarios, skip in ((torque, ('beta', 'phi')), (acceleration, ())):
+    # The upright target watches beta, whose filter reports far less than settle_min_sd's 0.1
+    # deg: the first run never settles (the gate), the second has the gate off.
+    acceleration = [scheduled(replace(s, controller={
+        **s.controller, 'acceleration_target': 'upright', 'settle_min_sd': gate}), 0.1)
+        for s, gate in zip(random_scenarios('acceleration', 2, seed=12),
+                           (math.radians(0.1), 0.0))]
+    for scenarios, skip in ((torque, ('beta', 'phi', 'beta_variance')), (acceleration, ())):
         batch = run_batch(scenarios)
         for i, scenario in enumerate(scenarios):
             scalar = run_closed_loop(scenario)
             assert_same(batch.result(i), scalar, skip)
             states = settled_samples(scalar)
-            # Each run switches to the settled gains; the swaying ones also back.
-            assert states.any(), i
+            # Each run but the gated one switches to the settled gains; the swaying ones also
+            # back.
+            assert states.any() == (scenario.controller.get('settle_min_sd') != math.radians(
+                0.1)), i
             if scenario.base_profile is not None:
                 assert (np.diff(states.astype(int)) == -1).any(), i
 

@@ -18,7 +18,7 @@ from vdi_analysis.tune import main
 from vdi_analysis.tune import tune
 from vdi_controller.adaptive import true_parameters
 from vdi_controller.parameters import CONTROLLER_SCHEMA
-from vdi_controller.presets import PRESETS
+from vdi_controller.presets import NO_SCHEDULE, PRESETS
 from vdi_sim.plant import PlantParams
 import yaml
 
@@ -87,8 +87,7 @@ def test_command_line_writes_a_parameter_file(tmp_path):
     assert values['k'] == values['torque.k'] != PRESET['k']
     # The file carries the settled gain set too (0 when fixed gains won).
     written = yaml.safe_load(tuned.read_text())['/**/vdi_controller']['ros__parameters']
-    for name in ('settled_alpha', 'settled_k', 'settle_band', 'release_band', 'settle_dwell',
-                 'settle_filter'):
+    for name in NO_SCHEDULE:
         assert written[name] == written['torque'][name] == values[f'torque.{name}'], name
 
 

@@ -379,18 +379,22 @@ class _ClosedForms:
             theta = np.where(free_fall, math.nan, theta)
             status = np.where(free_fall, STATUS_INVALID, status)
         beta = np.full(theta.shape, math.nan)
+        beta_variance = np.full(theta.shape, math.nan)
         if self.with_beta:
             for i in np.flatnonzero(active):
                 measured = ((s[i], c[i], var_s[i], var_c[i], cov[i]) if not free_fall[i]
                             else (math.nan,) * 5)
                 scalar = self.scalars[i]
-                beta[i] = scalar._gravity_angle.update(
+                beta[i], beta_variance[i] = scalar._gravity_angle.update(
                     t, *(float(x) for x in measured), float(omega[i]), float(var_omega[i]),
                     float(effort[i]) if scalar._force_actuated else None, float(omega_dot[i]),
                     float(var_omega_dot[i]), float(cov_s_omega_dot[i]),
-                    float(cov_c_omega_dot[i]))[0]
+                    float(cov_c_omega_dot[i]))
+        # The closed form's var θ (ClosedFormEstimator), which the settled gain set looks at.
+        theta_variance = (c * c * var_s - 2.0 * s * c * cov + s * s * var_c) / (g2 * g2)
         return {'status': status, 'theta': theta, 'theta_dot': omega, 'theta_ddot': omega_dot,
-                'g_tilde': g_tilde, 'phi': beta - theta, 'beta': beta}
+                'g_tilde': g_tilde, 'phi': beta - theta, 'beta': beta,
+                'theta_variance': theta_variance, 'beta_variance': beta_variance}
 
 
 class _Controllers:
@@ -424,14 +428,14 @@ class _Controllers:
         self.t_prev = np.full(len(laws), math.nan)
         # The settled gain set (adaptive module docstring).
         for name in ('settled_alpha', 'settled_k', 'settle_band', 'release_band',
-                     'settle_dwell', 'settle_filter'):
+                     'settle_dwell', 'settle_filter', 'settle_min_sd'):
             setattr(self, name, np.array([getattr(law, name) for law in laws]))
         self.scheduled = np.array([law.scheduled for law in laws])
         self.error_filtered = np.full(len(laws), math.nan)
         self.inside_since = np.full(len(laws), math.nan)
         self.settled = np.zeros(len(laws), dtype=bool)
 
-    def _schedule(self, t, error, error_rate):
+    def _schedule(self, t, error, error_rate, error_variance):
         """Return the (alpha, k) of every run after its schedule's step at t."""
         dt = t - self.t_prev
         restart = ~(dt >= 0.0)
@@ -441,8 +445,9 @@ class _Controllers:
         self.settled &= ~restart
         self.inside_since = np.where(restart, math.nan, self.inside_since)
         size = np.abs(self.error_filtered)
-        self.settled &= ~(size > self.release_band)
-        self.inside_since = np.where(size >= self.settle_band, math.nan, np.where(
+        quiet = error_variance < self.settle_min_sd * self.settle_min_sd
+        self.settled &= ~(quiet | (size > self.release_band))
+        self.inside_since = np.where(quiet | (size >= self.settle_band), math.nan, np.where(
             np.isnan(self.inside_since), t, self.inside_since))
         self.settled |= t - self.inside_since >= self.settle_dwell
         alpha = np.where(self.settled & (self.settled_alpha != 0.0), self.settled_alpha,
@@ -456,7 +461,9 @@ class _Controllers:
         angle = theta if self.torque else np.where(self.upright, estimate['beta'], theta)
         alpha, k = self.alpha, self.k
         if self.scheduled.any():
-            alpha, k = self._schedule(t, -angle, -rate)
+            variance = estimate['theta_variance'] if self.torque else np.where(
+                self.upright, estimate['beta_variance'], estimate['theta_variance'])
+            alpha, k = self._schedule(t, -angle, -rate, variance)
         if self.torque:
             inputs = (theta, rate, estimate['g_tilde'])
             filtered = -rate - alpha * theta

@@ -24,7 +24,8 @@ from vdi_sim.sensors import SensorSimulator
 
 TRUTH_FIELDS = ('beta', 'omega', 'omega_dot', 'theta', 'phi', 'g_tilde', 'base_position',
                 'base_velocity', 'base_acceleration', 'effort')
-ESTIMATE_FIELDS = ('status', 'theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta')
+ESTIMATE_FIELDS = ('status', 'theta', 'theta_dot', 'theta_ddot', 'g_tilde', 'phi', 'beta',
+                   'theta_variance', 'beta_variance')
 CONTROL_FIELDS = ('effort', 'effort_unsaturated', 'saturated', 'error', 'filtered_error',
                   'status')
 

@@ -38,8 +38,9 @@ stays large), so RMS ≈ 0.735° √(a dt / 2) = 0.052° at a = 1 (measured on h
 mean 0.056°, 0.03-0.08° a run, one of 24 at 0.12°: a 5 s window of a 1 s loop is short).
 With the fused estimator, whose θ is quiet, the gyro's noise dominates instead and a small α
 passes more of it (rate noise not shared by θ reaches θ through 1 / (s + α), at least
-σ_ω √(dt / (2 α))): the settled set adds RMS there (0.013-0.018° → 0.016-0.032° measured on the
-default plant), so it is a closed-form choice.
+σ_ω √(dt / (2 α))): the settled set would add RMS there (0.013-0.018° → 0.016-0.032° measured
+on the default plant), so the controller settles only on an estimate noisier than
+`settle_min_sd` (0.1°: the closed form, not fused), and the file serves both.
 """
 
 import argparse
@@ -53,7 +54,7 @@ from vdi_analysis.batch_harness import run_batch
 from vdi_analysis.harness import Scenario
 from vdi_analysis.parameter_files import node_parameters
 from vdi_controller.parameters import mode_parameter_document
-from vdi_controller.presets import PRESETS
+from vdi_controller.presets import NO_SCHEDULE, PRESETS
 from vdi_sim.plant import PlantParams
 import yaml
 
@@ -67,8 +68,7 @@ SETTLED_ALPHAS = (1.0, 1.5, 2.0)
 SETTLED_RATES = (20.0, 40.0)
 SETTLED_SEARCHED = 8            # fastest-settling fixed gains given a settled set each
 DEFAULT_MAX_STEADY_RMS = math.radians(0.10)    # issue 14's budget
-SCHEDULE_NAMES = ('settled_alpha', 'settled_k', 'settle_band', 'release_band', 'settle_dwell',
-                  'settle_filter')
+SCHEDULE_NAMES = tuple(NO_SCHEDULE)
 IDENTIFIED_SPREAD = 0.02        # relative, m r_C and I_O
 DAMPING_SPREAD = 2.0            # N m s/rad
 TORQUE_PRESET = PRESETS['torque']

@@ -31,6 +31,9 @@ class Sample:
     g_tilde: float = 9.81
     beta: float = 0.0
     status: int = STATUS_OK
+    # the closed form's sd at 100 Hz, datasheet noise (0.735 deg): a noisy estimate
+    theta_variance: float = math.radians(0.735) ** 2
+    beta_variance: float = math.radians(0.735) ** 2
 
 
 def random_samples(n, seed=1):
@@ -361,6 +364,32 @@ def test_schedule_filter_has_no_lag_and_removes_the_noise():
     assert 30 <= states.index(True) <= 60 and all(states[states.index(True):])
 
 
+def test_schedule_settles_only_on_an_estimate_noisier_than_settle_min_sd():
+    # The fused estimator's sd (about 0.02 deg) is below the default settle_min_sd of 0.1 deg:
+    # such a loop never settles, and it releases at once when the estimate turns quiet.
+    quiet = math.radians(0.02) ** 2
+    controller = TorqueController(**SCHEDULE)
+    for i in range(100):
+        controller.update(0.01 * i, Sample(0.0, 0.0, theta_variance=quiet))
+        assert not controller.settled, i
+    run(controller, [0.0] * 40, start=1.0)
+    assert controller.settled
+    controller.update(1.4, Sample(0.0, 0.0, theta_variance=quiet))
+    assert not controller.settled
+    # settle_min_sd 0: whatever the estimate reports. The upright target watches beta_variance.
+    always = TorqueController(**{**SCHEDULE, 'settle_min_sd': 0.0})
+    for i in range(40):
+        always.update(0.01 * i, Sample(0.0, 0.0, theta_variance=0.0))
+    assert always.settled
+    upright = AccelerationController('upright', gamma=[0.0] * 4, settled_alpha=2.0,
+                                     settle_filter=0.0)
+    for i in range(40):
+        upright.update(0.01 * i, Sample(0.0, 0.0, theta_variance=quiet))
+    assert upright.settled
+    upright.update(0.4, Sample(0.0, 0.0, beta_variance=quiet))
+    assert not upright.settled
+
+
 def test_acceleration_mode_shares_the_schedule():
     controller = AccelerationController('upright', gamma=[0.0] * 4, settled_alpha=2.0,
                                         settle_filter=0.0)
@@ -379,6 +408,7 @@ def test_acceleration_mode_shares_the_schedule():
     ({'settle_band': 0.0}, 'settle_band'),
     ({'settle_dwell': -0.1}, 'settle_dwell'),
     ({'settle_filter': math.nan}, 'settle_filter'),
+    ({'settle_min_sd': -1e-3}, 'settle_min_sd'),
 ])
 def test_invalid_schedule_parameters_are_named(params, name):
     with pytest.raises(ValueError, match=name):

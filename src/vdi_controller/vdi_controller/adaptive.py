@@ -48,7 +48,12 @@ Both controllers share one sampled-data scheme:
   the settled equilibrium by about b / settled_alpha; with a quiet angle (the fused estimator)
   the gyro's noise dominates, and a small alpha passes more of it (measured: steady RMS
   0.013-0.018 deg -> 0.016-0.032 deg, no change without gyro noise). It pays on the closed
-  form, whose angle noise dominates. The schedule
+  form, whose angle noise dominates: the angle's share sigma_theta^2 dt alpha / 2 exceeds the
+  rate's sigma_omega^2 dt / (2 alpha) for sigma_theta > sigma_omega / alpha (0.013 deg at
+  100 Hz, alpha = 8). So the loop settles only while the estimate's own sd of the watched
+  angle (theta_variance; beta_variance for the 'upright' target) is at least
+  ``settle_min_sd``: the closed form reports 0.735 deg, the fused estimator about 0.02 deg,
+  and one file of gains then serves both (0: always). The schedule
   restarts (transient gains, filter cleared) on ``reset()``, a hold, a fall and a time that
   goes backwards. The same scheme serves both modes (the acceleration 'upright' law has the
   same V; the 'dea' law has no proof either way).
@@ -141,7 +146,8 @@ class _AdaptiveController:
 
     def __init__(self, alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
                  effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
-                 settled_k, settle_band, release_band, settle_dwell, settle_filter):
+                 settled_k, settle_band, release_band, settle_dwell, settle_filter,
+                 settle_min_sd):
         # alpha, k > 1/2 make V-dot negative definite (spec section 5).
         self.alpha = _positive_scalar('alpha', alpha, 0.5)
         self.k = _positive_scalar('k', k, 0.5)
@@ -155,6 +161,8 @@ class _AdaptiveController:
                              f'<= {self.settle_band}')
         self.settle_dwell = _positive_scalar('settle_dwell', settle_dwell, 0.0, inclusive=True)
         self.settle_filter = _positive_scalar('settle_filter', settle_filter, 0.0,
+                                              inclusive=True)
+        self.settle_min_sd = _positive_scalar('settle_min_sd', settle_min_sd, 0.0,
                                               inclusive=True)
         self.gamma = _parameter_vector('gamma', gamma, self.size)
         if (self.gamma < 0).any():
@@ -202,7 +210,7 @@ class _AdaptiveController:
         if not (math.isfinite(t) and all(math.isfinite(v) for v in values)):
             return self._hold(math.nan, math.nan, 'non-finite input')
         if self.scheduled:
-            self._schedule(t, *self._error(*values))
+            self._schedule(t, *self._error(*values), self._error_variance(estimate))
         error, filtered, regressor, angle = self._law(*values)
         if self._fallen or abs(angle) > self.max_inclination:
             self._fallen = True
@@ -230,7 +238,7 @@ class _AdaptiveController:
         step = self.gamma * regressor * filtered * dt
         return np.clip(self._theta_hat + step, self.theta_hat_min, self.theta_hat_max), ''
 
-    def _schedule(self, t, error, error_rate):
+    def _schedule(self, t, error, error_rate, error_variance):
         """Filter the error, then choose the gains of this sample (module docstring)."""
         dt = math.nan if self._t_prev is None else t - self._t_prev
         if not dt >= 0.0:
@@ -241,9 +249,11 @@ class _AdaptiveController:
             gain = 1.0 if dt >= self.settle_filter else dt / self.settle_filter
             self._error_filtered = predicted + gain * (error - predicted)
         size = abs(self._error_filtered)
-        if size > self.release_band:
+        # A quiet estimate gains nothing from the settled set (module docstring): never settle.
+        quiet = error_variance < self.settle_min_sd * self.settle_min_sd
+        if quiet or size > self.release_band:
             self._settled = False
-        if size >= self.settle_band:
+        if quiet or size >= self.settle_band:
             self._inside_since = None
         elif self._inside_since is None:
             self._inside_since = t
@@ -287,10 +297,12 @@ class TorqueController(_AdaptiveController):
                  max_inclination=TORQUE['max_inclination'], freeze_when_saturated=False,
                  settled_alpha=TORQUE['settled_alpha'], settled_k=TORQUE['settled_k'],
                  settle_band=TORQUE['settle_band'], release_band=TORQUE['release_band'],
-                 settle_dwell=TORQUE['settle_dwell'], settle_filter=TORQUE['settle_filter']):
+                 settle_dwell=TORQUE['settle_dwell'], settle_filter=TORQUE['settle_filter'],
+                 settle_min_sd=TORQUE['settle_min_sd']):
         super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
                          effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
-                         settled_k, settle_band, release_band, settle_dwell, settle_filter)
+                         settled_k, settle_band, release_band, settle_dwell, settle_filter,
+                         settle_min_sd)
 
     @staticmethod
     def _inputs(estimate):
@@ -299,6 +311,10 @@ class TorqueController(_AdaptiveController):
     @staticmethod
     def _error(theta, theta_dot, g_tilde):
         return -theta, -theta_dot
+
+    @staticmethod
+    def _error_variance(estimate):
+        return estimate.theta_variance
 
     def _law(self, theta, theta_dot, g_tilde):
         alpha = self.active_alpha
@@ -333,7 +349,8 @@ class AccelerationController(_AdaptiveController):
                  settled_k=ACCELERATION['settled_k'], settle_band=ACCELERATION['settle_band'],
                  release_band=ACCELERATION['release_band'],
                  settle_dwell=ACCELERATION['settle_dwell'],
-                 settle_filter=ACCELERATION['settle_filter']):
+                 settle_filter=ACCELERATION['settle_filter'],
+                 settle_min_sd=ACCELERATION['settle_min_sd']):
         if acceleration_target not in ACCELERATION_TARGETS:
             raise ValueError(f'acceleration_target must be one of {ACCELERATION_TARGETS}, '
                              f'got {acceleration_target!r}')
@@ -341,7 +358,8 @@ class AccelerationController(_AdaptiveController):
         self.gravity = _positive_scalar('gravity', gravity, 0.0)
         super().__init__(alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
                          effort_limit, max_inclination, freeze_when_saturated, settled_alpha,
-                         settled_k, settle_band, release_band, settle_dwell, settle_filter)
+                         settled_k, settle_band, release_band, settle_dwell, settle_filter,
+                         settle_min_sd)
 
     @staticmethod
     def _inputs(estimate):
@@ -349,6 +367,10 @@ class AccelerationController(_AdaptiveController):
 
     def _error(self, theta, omega, beta):
         return -(theta if self.acceleration_target == 'dea' else beta), -omega
+
+    def _error_variance(self, estimate):
+        return (estimate.theta_variance if self.acceleration_target == 'dea'
+                else estimate.beta_variance)
 
     def _law(self, theta, omega, beta):
         alpha = self.active_alpha

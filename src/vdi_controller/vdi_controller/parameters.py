@@ -6,9 +6,9 @@ the harness twin of a ROS run and the analysis tools resolve parameter files aga
 
 The contract's flat names (alpha, k, gamma, theta_hat_initial, theta_hat_min, theta_hat_max,
 effort_limit, max_inclination) and those of the settled gain set (settled_alpha, settled_k,
-settle_band, release_band, settle_dwell, settle_filter) are the active mode's. Each mode also
-has a preset, `torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at start-up a flat
-parameter that is not given takes the start-up mode's preset.
+settle_band, release_band, settle_dwell, settle_filter, settle_min_sd) are the active mode's.
+Each mode also has a preset, `torque.<name>` and `acceleration.<name>` (`presets.PRESETS`); at
+start-up a flat parameter that is not given takes the start-up mode's preset.
 """
 
 import functools
@@ -48,6 +48,9 @@ MODE_PARAMETERS = {
     'settle_filter': ('s, time constant of the complementary filter (the rate predicts, the '
                       'error corrects) the schedule watches the error through; 0: the raw '
                       'error', 0.0, 10.0),
+    'settle_min_sd': ('rad: the loop settles only while the estimate reports at least this sd '
+                      'of the watched angle (a quieter one gains nothing from the settled '
+                      'gains); 0: always', 0.0, math.pi / 2),
 }
 # A change of any of these rebuilds the pure controller (the adaptation restarts).
 LAW_PARAMETERS = ('mode', 'acceleration_target', 'gravity', *MODE_PARAMETERS)

@@ -11,10 +11,11 @@ import math
 # No settled gains (the paper's fixed gains), and the bands, dwell and filter a settled gain set
 # uses (adaptive module docstring): the filtered error's noise is 0.0029 rad (0.16 deg) on the
 # closed form at 100 Hz, so within 0.01 rad the loop has settled and beyond 0.02 rad (7
-# sigma) it is disturbed.
+# sigma) it is disturbed. An estimate quieter than 0.1 deg (the fused one, about 0.02 deg)
+# does not settle: the settled set would only pass more rate noise.
 NO_SCHEDULE = {
     'settled_alpha': 0.0, 'settled_k': 0.0, 'settle_band': 0.01, 'release_band': 0.02,
-    'settle_dwell': 0.3, 'settle_filter': 0.1,
+    'settle_dwell': 0.3, 'settle_filter': 0.1, 'settle_min_sd': math.radians(0.1),
 }
 # The paper's laws as printed (signs corrected): its gains, no bounds, no limit. The pure
 # controllers default to these.
