@@ -13,9 +13,11 @@ from vdi_controller.adaptive import STATUS_FALLEN
 from vdi_controller.adaptive import STATUS_HOLD
 from vdi_controller.adaptive import TorqueController
 from vdi_controller.adaptive import true_parameters
+from vdi_controller.two_axis import TwoAxisTorqueController
 from vdi_estimator.estimate import STATUS_DEGRADED
 from vdi_estimator.estimate import STATUS_INVALID
 from vdi_estimator.estimate import STATUS_OK
+from vdi_estimator.two_axis import TwoAxisEstimate
 from vdi_sim.plant import Plant
 from vdi_sim.plant import PlantParams
 
@@ -388,6 +390,18 @@ def test_schedule_settles_only_on_an_estimate_noisier_than_settle_min_sd():
     assert upright.settled
     upright.update(0.4, Sample(0.0, 0.0, beta_variance=quiet))
     assert not upright.settled
+
+
+def test_two_axis_law_gates_each_axis_on_its_own_variance():
+    # Each axis's TorqueController reads its own diagonal entry of the pair's covariance.
+    def pair(roll_sd, pitch_sd):
+        return TwoAxisEstimate(STATUS_OK, '', (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, 0.0, 9.81,
+                               (math.radians(roll_sd) ** 2, 0.0, 0.0, math.radians(pitch_sd) ** 2))
+    law = TwoAxisTorqueController(**SCHEDULE)
+    for i in range(40):
+        law.update(0.01 * i, pair(0.735, 0.02))
+    roll, pitch = law.axes
+    assert roll.settled and not pitch.settled
 
 
 def test_acceleration_mode_shares_the_schedule():

@@ -46,6 +46,7 @@ class AxisInput:
     theta: float
     theta_dot: float
     g_tilde: float
+    theta_variance: float   # what the settled gain set's noise gate reads
 
 
 @dataclass(frozen=True)
@@ -111,9 +112,9 @@ class TwoAxisTorqueController:
             roll = pitch = None
         else:
             roll = AxisInput(estimate.status, estimate.roll, estimate.roll_rate,
-                             estimate.g_tilde * math.cos(estimate.pitch))
+                             estimate.g_tilde * math.cos(estimate.pitch), estimate.covariance[0])
             pitch = AxisInput(estimate.status, estimate.pitch, estimate.pitch_rate,
-                              estimate.g_tilde)
+                              estimate.g_tilde, estimate.covariance[3])
         roll_out = self._roll.update(t, roll)
         if self.shared_parameters:
             # TorqueController has no public setter for theta_hat: the two share it here.
