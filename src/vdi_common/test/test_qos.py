@@ -1,4 +1,4 @@
-"""drop_rclpy_event_handlers: rclpy's handlers go, the node's stay, /clock still drives time."""
+"""drop_rclpy_event_handlers: rclpy's own handlers go, the node's stay, /clock still drives time."""
 
 import time
 
