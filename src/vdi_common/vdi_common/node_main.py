@@ -5,7 +5,6 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from vdi_common.qos import drop_rclpy_event_handlers
 from vdi_common.schema import ParameterError
 
 
@@ -22,7 +21,6 @@ def run_nodes(node_classes, args=None):
     try:
         for node_class in node_classes:
             nodes.append(node_class())
-            drop_rclpy_event_handlers(nodes[-1])
             executor.add_node(nodes[-1])
         executor.spin()
     except ParameterError as error:
