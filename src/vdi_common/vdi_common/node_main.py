@@ -8,6 +8,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from vdi_common.qos import drop_rclpy_event_handlers
 from vdi_common.schema import ParameterError
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -47,6 +48,7 @@ def run_nodes(node_classes, args=None):
     try:
         for node_class in node_classes:
             nodes.append(node_class())
+            drop_rclpy_event_handlers(nodes[-1])
             executor.add_node(nodes[-1])
         wake = nodes[0].create_guard_condition(lambda: None)
 
