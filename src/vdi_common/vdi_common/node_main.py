@@ -53,8 +53,9 @@ def run_nodes(node_classes, args=None):
         wake = nodes[0].create_guard_condition(lambda: None)
 
         def stop(signum, frame):
-            stopping.set()
-            wake.trigger()
+            if not stopping.is_set():   # a second Ctrl-C may come while the nodes are destroyed
+                stopping.set()
+                wake.trigger()
         for number in STOP_SIGNALS:
             signal.signal(number, stop)
         spinner = threading.Thread(target=spin, name='executor')
@@ -70,6 +71,7 @@ def run_nodes(node_classes, args=None):
     except KeyboardInterrupt:
         pass   # Ctrl-C while the nodes were being made
     finally:
+        stopping.set()
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
