@@ -48,7 +48,8 @@ def test_second_run_with_tuned_gains_on_held_out_plants():
     # a second run on the true plant with a seed tune did not use: from 10 deg settle <= 1.0 s,
     # peak <= 600 N m and steady RMS <= 0.10 deg (closed form) on every plant; from 45 deg
     # recovered within 1000 N m. Fixed gains cannot meet the RMS with that settle (tune's
-    # docstring: >= 0.104 deg); the settled gain set tune adds is what meets it.
+    # docstring: >= 0.104 deg); the settled gain set tune adds is what meets it. It must also be
+    # no worse than today's (the preset at 600 N m on the same plant and seed).
     plants = [PlantParams()] + held_out_plants(5, seed=14)
     for i, plant in enumerate(plants):
         first = run_closed_loop(Scenario(initial_beta=math.radians(10.0), plant=plant,
@@ -61,13 +62,16 @@ def test_second_run_with_tuned_gains_on_held_out_plants():
         second = run_batch([
             Scenario(initial_beta=math.radians(10.0), plant=plant, seed=seed,
                      controller=best.controller),
+            Scenario(initial_beta=math.radians(10.0), plant=plant, seed=seed,
+                     controller={**PRESET, 'effort_limit': 600.0}),
             Scenario(initial_beta=math.radians(45.0), plant=plant, seed=seed,
                      controller={**best.controller, 'effort_limit': 1000.0})], traces=False)
         assert second.settle_time[0] <= 1.0, i
         assert second.peak_effort[0] <= 600.0
         assert second.steady_rms[0] <= math.radians(0.10), i
-        assert not second.fell[1] and math.isfinite(second.settle_time[1])
-        assert second.peak_effort[1] <= 1000.0
+        assert second.steady_rms[0] <= second.steady_rms[1], i
+        assert not second.fell[2] and math.isfinite(second.settle_time[2])
+        assert second.peak_effort[2] <= 1000.0
 
 
 def test_command_line_writes_a_parameter_file(tmp_path):
