@@ -71,11 +71,10 @@ MIN_BLOCKS = 4
 # one): above 200 Hz the statistics are no better for more samples, only dearer.
 MIN_INTERVAL = 0.005      # s
 
-# The constants of the statistics, evaluated once (each as written where it is used: a set
-# costs a few float operations, a function call is as dear as several).
+# The constants of the statistics, evaluated once (a set costs a few float operations, a
+# function call is as dear as several).
 _K2 = K_SIGMAS * K_SIGMAS
-_PAIR_FLOOR = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
-_PAIR_LIMIT = ACCEL_PAIR_FLOOR ** 2
+_PAIR_LIMIT = ACCEL_PAIR_FLOOR * ACCEL_PAIR_FLOOR
 _SIDE_LIMIT = OUT_OF_PLANE_FLOOR ** 2
 _SIDE_NOISE = 0.25 * _K2
 _GYRO_LIMIT = GYRO_FLOOR ** 2
@@ -199,7 +198,7 @@ class MountingMonitor:
         var_z = front_variance[2] + rear_variance[2]
         if not math.isfinite(z1x + z1y + z1z + var_x + var_y + var_z):
             return ()
-        floor = _PAIR_FLOOR
+        floor = _PAIR_LIMIT
         k2 = _K2
         self._used = t
         z2y = 0.5 * (front[1] + rear[1])
