@@ -130,9 +130,12 @@ def pure_two_axis(loop, with_left=True):
 
 
 def test_two_axis_inclination_is_the_closed_form_and_meets_its_noise(loops):
+    # Faster than real time: stamps are sim time, which the estimator's clock follows (with
+    # wall-clock stamps it would reject each one more than max_future ahead of its clock).
     loop = loops({**SHIP, 'backend': 'mujoco', 'lockstep': True, 'real_time_factor': 0.0,
-                  'initial_roll': math.radians(6.0), 'initial_beta': math.radians(8.0),
-                  'seed': 11}, {'actuation': 'none'})
+                  'publish_clock': True, 'initial_roll': math.radians(6.0),
+                  'initial_beta': math.radians(8.0), 'seed': 11},
+                 {'actuation': 'none', 'use_sim_time': True})
     assert loop.spin_until(lambda: len(loop.messages['two_axis_inclination']) >= SAMPLES, 90.0)
     loop.sim.set_parameters([Parameter('paused', value=True)])
     assert loop.spin_until(lambda: all(len(loop.messages[topic]) >= SAMPLES
