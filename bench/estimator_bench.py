@@ -26,7 +26,8 @@ Estimators:
                        force at O (estimate.GravityAngleFilter; assumes a_z = 0, so the heave of
                        'ship' is a model error for β); φ = β − θ. On 'square', 'dea_step' and
                        'dea_held' the sign of φ is unobservable until the DEA first moves, at
-                       t = 2 s: the first β samples counted are the undecided ones.
+                       t = 2 s: on 'square' the first sample counted is the step, which
+                       decides; on the others the first ones counted are undecided.
   peers                ONE accelerometer at the sensor point P plus the same gyro; they estimate β,
                        the angle to gravity: accelerometer tilt atan2(−f_x, f_z), gyro integration
                        from the first tilt, a complementary filter (τ = 1 s), a 2-state Kalman
@@ -70,12 +71,13 @@ ESTIMATORS = ('closed_form', 'fused', 'accel_tilt', 'gyro_int', 'complementary',
 TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'square50': 0.10, 'ship': 0.20,
            'dea_step': 0.25, 'dea_held': 0.25}
 # β at 100 Hz against issue 11 (RMS, max in degrees; None: no target): a still base 0.05 / 0.2,
-# a sway 0.1 RMS, elsewhere the fused β max when the issue was filed. On dea_step the sign of φ
+# a sway 0.1 RMS, elsewhere the fused β max when the issue was filed (square and dea_held: of
+# --quick runs at its commit; ship had none, β was NaN with heave). On dea_step the sign of φ
 # is unobservable until t = 2 s (θ = 0, ω = 0: the readings of β = ±17° are identically
 # distributed), so an estimator that errs less than 17.0° there at t = 2 s errs more than 17.0°
 # on the mirrored run: 15.2° was the old resolver's default sign, not a reachable bound.
-BETA_TARGETS = {'static': (0.05, 0.2), 'sway': (0.1, None), 'dea_step': (None, 15.2),
-                'bias': (None, 4.7)}
+BETA_TARGETS = {'static': (0.05, 0.2), 'sway': (0.1, None), 'square': (None, 0.894),
+                'dea_step': (None, 15.2), 'dea_held': (None, 35.5), 'bias': (None, 4.7)}
 SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_held')
 Kinematics = namedtuple('Kinematics', 'beta omega omega_dot base_acceleration '
                         'base_vertical_acceleration')

@@ -119,8 +119,13 @@ def test_beta_on_an_accelerating_base_every_sample_and_no_branch_flip(mode, seed
     # sigma_S / (g_tilde sin phi) = 3.6 deg a sample at phi = 11.5 deg (square wave): 3 sigma of
     # its mean is within 0.5 deg after 4.5 s. The swing's |phi| is larger on average.
     late = t >= (6.0 if base == 'square' else 3.0)
-    error = np.degrees(out['beta'] - beta)[late]
-    assert np.max(np.abs(error)) <= 0.5
+    error = np.degrees(out['beta'] - beta)
+    assert np.max(np.abs(error[late])) <= 0.5
+    if base == 'square':
+        # The step's own sample decides: on the wrong branch the new θ needs an a_h whose g̃
+        # misses the measured one by 1.6 m/s². From it on, no sample beyond 0.894 deg, the fused
+        # β max on this wave when issue 11 was filed (its target; 20 other seeds: at most 0.65).
+        assert np.max(np.abs(error[t >= first_move])) <= 0.894
     # never on the mirrored branch theta - phi
     mirrored = beta - 2.0 * np.arctan2(a_h, G)
     leaning = np.abs(beta - mirrored)[late] > math.radians(1.0)

@@ -249,8 +249,9 @@ class GravityAngleFilter:
     branch (a full IMM) starts for each sign that keeps |β| < 90 deg (and one at a_h = 0 when
     |a_h| is within noise), weighted by a prior N(0, `start_beta_sd`²) on β (a body starts near
     upright) and then by the likelihood of every sample: once the DEA moves only the branch the
-    gyro agrees with fits. Branches that meet merge; β and var β are the branch mixture's, so
-    they say so while the sign is undecided. The learned bias and force model survive restarts,
+    gyro agrees with fits (a step of the DEA decides at its own sample, see `_correct`).
+    Branches that meet merge; β and var β are the branch mixture's, so they say so while the sign
+    is undecided. The learned bias and force model survive restarts,
     not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
     propagates; without a usable rate β is unknown (NaN) until the next measurement.
 
@@ -438,6 +439,7 @@ class GravityAngleFilter:
         # rows of H over (β, a): (h00, −cos β) and (h10, sin β)
         h00 = c_pred - cos_b * du
         h10 = sin_b * du - s_pred
+        jumped = False
         if moving:
             # A jump of a_h: its world-horizontal innovation far beyond its spread inflates
             # var a_h to match (covariance matching), so a_h follows within a sample.
@@ -453,7 +455,8 @@ class GravityAngleFilter:
                 nu_h2 *= nu_h2
             spread = (cos_b * cos_b * var_s - 2.0 * sin_b * cos_b * cov + sin_b * sin_b * var_c
                       + paa + g * g * pbb)
-            if nu_h2 > self._tuning.jump_nis * spread:
+            jumped = nu_h2 > self._tuning.jump_nis * spread
+            if jumped:
                 paa += nu_h2 - spread
         # P Hᵀ, one pair per state
         k00, k01 = pbb * h00 - pba * cos_b, pbb * h10 + pba * sin_b
@@ -483,16 +486,22 @@ class GravityAngleFilter:
         # branches (β and a_h of opposite sides of θ) predict the same θ, g̃ and variances but a
         # correlation of opposite sign, an artefact of linearizing at two points: with it the
         # branch weights random-walk apart while the readings cannot tell the sign.
+        fit = n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1) + math.log(det)
         sign_fit = 0.0
-        if signs:
+        if signs and jumped:
+            # A jump is the one sample where the correlation is no artefact: with var a_h
+            # inflated along the world horizontal of each branch, what a_h cannot explain is the
+            # world-vertical innovation, which on the wrong branch is the mismatch of g̃ with the
+            # a_h the new θ needs (23° of DEA step: 1.6 m/s², hundreds of sd).
+            sign_fit = fit
+        elif signs:
             r2 = s * s + c * c
             tangent, radial = c * n0 - s * n1, s * n0 + c * n1
             var_t = c * c * s00 - 2.0 * s * c * s01 + s * s * s11
             var_r = s * s * s00 + 2.0 * s * c * s01 + c * c * s11
             sign_fit = tangent * tangent / var_t + radial * radial / var_r + math.log(
                 var_t * var_r / (r2 * r2))
-        return updated, u, (n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)
-                            + math.log(det), sign_fit)
+        return updated, u, (fit, sign_fit)
 
     def _learn_force_model(self, dt, beta, var_beta, s, c, var_s, var_c, cov, inputs):
         """Add one sample to the force model's normal equations; solve them with the prior."""
