@@ -365,16 +365,19 @@ class AccelerationController(_AdaptiveController):
     def _inputs(estimate):
         return estimate.theta, estimate.theta_dot, estimate.beta
 
+    def _regulated(self, theta_value, beta_value):
+        """Return the value of theta's kind for target 'dea', of beta's for 'upright'."""
+        return theta_value if self.acceleration_target == 'dea' else beta_value
+
     def _error(self, theta, omega, beta):
-        return -(theta if self.acceleration_target == 'dea' else beta), -omega
+        return -self._regulated(theta, beta), -omega
 
     def _error_variance(self, estimate):
-        return (estimate.theta_variance if self.acceleration_target == 'dea'
-                else estimate.beta_variance)
+        return self._regulated(estimate.theta_variance, estimate.beta_variance)
 
     def _law(self, theta, omega, beta):
         alpha = self.active_alpha
-        angle = theta if self.acceleration_target == 'dea' else beta
+        angle = self._regulated(theta, beta)
         filtered = -omega - alpha * angle
         s, c = math.sin(beta), math.cos(beta)
         regressor = np.array([omega, -alpha * omega, -self.gravity * s,
