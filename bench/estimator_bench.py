@@ -18,16 +18,20 @@ Scenarios (60 s each, --quick 20 s):
   dea_step  base a_h = ±3 m/s², period 4 s, raised-cosine edges of 0.1 s; a balancing loop
             (critically damped, settles in 1.5 s) holds the body on the DEA: θ jumps by 34°
             within each edge, then returns to 0
+  dea_mirror
+            dea_step mirrored (−a_h, −β): until the first edge its readings are those of
+            dea_step with φ of the other sign, so the pair shows what the sign costs
   dea_held  the same base, the body held exactly on the DEA (θ ≡ 0; ω̇ up to 276 rad/s²)
 
 Estimators:
   closed_form, fused   the VDI pair (FRONT/REAR) plus the gyro; they estimate θ, the angle to the
                        DEA, and β, the angle to gravity, from the gyro anchored by the specific
                        force at O (estimate.GravityAngleFilter; assumes a_z = 0, so the heave of
-                       'ship' is a model error for β); φ = β − θ. On 'square', 'dea_step' and
-                       'dea_held' the sign of φ is unobservable until the DEA first moves, at
-                       t = 2 s: on 'square' the first sample counted is the step, which
-                       decides; on the others the first ones counted are undecided.
+                       'ship' is a model error for β); φ = β − θ. On 'square', 'dea_step',
+                       'dea_mirror' and 'dea_held' the sign of φ is unobservable until the
+                       DEA first moves, at t = 2 s: on 'square' the first sample counted is
+                       the step, which decides; on the others the first ones counted are
+                       undecided.
   peers                ONE accelerometer at the sensor point P plus the same gyro; they estimate β,
                        the angle to gravity: accelerometer tilt atan2(−f_x, f_z), gyro integration
                        from the first tilt, a complementary filter (τ = 1 s), a 2-state Kalman
@@ -69,16 +73,19 @@ ESTIMATORS = ('closed_form', 'fused', 'accel_tilt', 'gyro_int', 'complementary',
               'madgwick', 'mahony')
 # Fused at 100 Hz: θ RMS targets in degrees (the lead's brief).
 TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'square50': 0.10, 'ship': 0.20,
-           'dea_step': 0.25, 'dea_held': 0.25}
+           'dea_step': 0.25, 'dea_mirror': 0.25, 'dea_held': 0.25}
 # β at 100 Hz against issue 11 (RMS, max in degrees; None: no target): a still base 0.05 / 0.2,
 # a sway 0.1 RMS, elsewhere the fused β max when the issue was filed (square and dea_held: of
 # --quick runs at its commit; ship had none, β was NaN with heave). On dea_step the sign of φ
 # is unobservable until t = 2 s (θ = 0, ω = 0: the readings of β = ±17° are identically
 # distributed), so an estimator that errs less than 17.0° there at t = 2 s errs more than 17.0°
-# on the mirrored run: 15.2° was the old resolver's default sign, not a reachable bound.
+# on the mirrored run: 15.2° was the old resolver's default sign, not a reachable bound. On
+# dea_mirror that resolver had 24.2 (--quick).
 BETA_TARGETS = {'static': (0.05, 0.2), 'sway': (0.1, None), 'square': (None, 0.894),
-                'dea_step': (None, 15.2), 'dea_held': (None, 35.5), 'bias': (None, 4.7)}
-SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_held')
+                'dea_step': (None, 15.2), 'dea_mirror': (None, 24.2), 'dea_held': (None, 35.5),
+                'bias': (None, 4.7)}
+SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_mirror',
+             'dea_held')
 Kinematics = namedtuple('Kinematics', 'beta omega omega_dot base_acceleration '
                         'base_vertical_acceleration')
 
@@ -161,8 +168,10 @@ def scenario(name, rate, quick):
     a_h, a_z = zero, zero
     if name == 'static':
         beta, omega, omega_dot = zero + math.radians(10.0), zero, zero
-    elif name == 'dea_step':
+    elif name in ('dea_step', 'dea_mirror'):
         beta, omega, omega_dot, a_h = follower(t)
+        if name == 'dea_mirror':
+            beta, omega, omega_dot, a_h = -beta, -omega, -omega_dot, -a_h
     elif name == 'dea_held':
         beta, omega, omega_dot, a_h = held(t)
     else:
