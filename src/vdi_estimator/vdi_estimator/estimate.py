@@ -251,9 +251,9 @@ class GravityAngleFilter:
     upright) and then by the likelihood of every sample: once the DEA moves only the branch the
     gyro agrees with fits (a step of the DEA decides at its own sample, see `_correct`).
     Branches that meet merge; β and var β are the branch mixture's, so they say so while the sign
-    is undecided. The learned bias and force model survive restarts,
-    not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
-    propagates; without a usable rate β is unknown (NaN) until the next measurement.
+    is undecided. The learned bias and force model survive restarts, not `reset`. A sample
+    without a usable measurement (NaN S or C, or variances) only propagates; without a usable
+    rate β is unknown (NaN) until the next measurement.
 
     A model is a flat tuple (β, b, a, P_ββ, P_βb, P_βa, P_bb, P_ba, P_aa), the still model's a
     being its residual e; a branch is [log weight, still, moving, P(still), u of its still model].
@@ -492,7 +492,7 @@ class GravityAngleFilter:
             # A jump is the one sample where the correlation is no artefact: with var a_h
             # inflated along the world horizontal of each branch, what a_h cannot explain is the
             # world-vertical innovation, which on the wrong branch is the mismatch of g̃ with the
-            # a_h the new θ needs (23° of DEA step: 1.6 m/s², hundreds of sd).
+            # a_h the new θ needs (a 23° DEA step: 1.6 m/s², some 30 sd of it and of g var β).
             sign_fit = fit
         elif signs:
             r2 = s * s + c * c
