@@ -21,11 +21,11 @@ MODES = ('closed_form', 'fused')
 SEEDS = (31, 32)
 
 
-def readings(beta, omega, omega_dot, a_h, seed):
-    """Return t, front, rear, gyro: accelerometers at P -+ d/2 x_b on a base accelerating a_h."""
-    beta, omega, omega_dot, a_h = np.broadcast_arrays(beta, omega, omega_dot, a_h)
-    theta = beta - np.arctan2(a_h, G)
-    g_tilde = np.hypot(a_h, G)
+def readings(beta, omega, omega_dot, a_h, seed, a_z=0.0):
+    """Return t, front, rear, gyro: accelerometers at P -+ d/2 x_b, base accelerating a_h, a_z."""
+    beta, omega, omega_dot, a_h, a_z = np.broadcast_arrays(beta, omega, omega_dot, a_h, a_z)
+    theta = beta - np.arctan2(a_h, G + a_z)
+    g_tilde = np.hypot(a_h, G + a_z)
     rng = np.random.default_rng(seed)
     sensors = []
     for s in (D / 2, -D / 2):
@@ -37,8 +37,8 @@ def readings(beta, omega, omega_dot, a_h, seed):
     return t, sensors[0], sensors[1], omega + rng.normal(0.0, SIGMA_G, omega.size)
 
 
-def estimate(mode, beta, omega, omega_dot, a_h, seed):
-    t, front, rear, gyro = readings(beta, omega, omega_dot, a_h, seed)
+def estimate(mode, beta, omega, omega_dot, a_h, seed, a_z=0.0):
+    t, front, rear, gyro = readings(beta, omega, omega_dot, a_h, seed, a_z)
     est = make_estimator(mode, geometry=GEOMETRY, gravity=G)
     return t, est.batch(t, front, rear, gyro, SIGMA_A ** 2, SIGMA_G ** 2)
 
@@ -231,3 +231,39 @@ def test_batch_equals_update_loop_told_the_base_force():
     batch = est.batch(t, front, rear, gyro, SIGMA_A ** 2, SIGMA_G ** 2, applied_effort=force)
     for name in ('beta', 'beta_variance', 'phi'):
         np.testing.assert_array_equal(batch[name], [getattr(e, name) for e in loop])
+
+
+def ship_error(mode, seed, duration=30.0):
+    """Return t and the beta error (deg) of a 10 deg, 0.5 Hz sway on a heaving, surging base."""
+    beta, omega, omega_dot = sway(duration)
+    t = np.arange(beta.size) / RATE
+    a_h = 1.2 * np.sin(2.0 * math.pi * t / 6.0)
+    a_z = 1.2 * np.sin(2.0 * math.pi * t / 3.5 + 1.0)
+    t, out = estimate(mode, beta, omega, omega_dot, a_h, seed, a_z)
+    return t, np.degrees(out['beta'] - beta)
+
+
+def ship_bound(t):
+    """
+    Return the per-sample bound (deg) on beta on a wave base at time t from the start.
+
+    A heave is zero-mean over a few periods (a bounded vertical velocity), and so is a surge:
+    the wave model (a_h, a_z the derivatives of stationary velocities, sd sigma_v = 1.10 m/s
+    for sigma_a = 1 m/s^2 and a 4 s period) anchors beta by the mean of a_h over its memory,
+    as long as the run so far. A beta offset looks like a mean a_h of g beta; over T the
+    velocity's change allows a mean of up to 2 sigma_v / T, so sd 2 sigma_v / (g T), and the
+    gyro's angle random walk adds 2.62e-4 rad/sqrt(s) sqrt(T). Bound: 4 sd, the error being
+    correlated over the window (a 30 s run has a few independent draws).
+    """
+    return 4.0 * np.degrees(np.sqrt((2.0 * 1.10 / (G * t)) ** 2 + 2.62e-4 ** 2 * t))
+
+
+# A body swaying on a ship (surge 1.2 m/s^2 at 6 s, heave 1.2 m/s^2 at 3.5 s): with a_z = 0
+# assumed the heave was read as beta through g_tilde sin(phi) (1 m/s^2 at phi = 5 deg: 30 deg).
+# Every sample from 10 s (bound 5.2 deg there, 1.8 deg at 30 s) within ship_bound.
+@pytest.mark.parametrize('mode', MODES)
+@pytest.mark.parametrize('seed', SEEDS)
+def test_beta_on_a_heaving_and_surging_base_every_sample(mode, seed):
+    t, error = ship_error(mode, seed)
+    late = t >= 10.0
+    assert np.all(np.abs(error[late]) <= ship_bound(t[late]))

@@ -190,6 +190,16 @@ class GravityTuning:
     force_memory: float = 300.0       # s, forgetting time of the force model's data
     force_select_sigmas: float = 5.0  # |ψ| in its noise sd from which a sample teaches G_ψ
     force_spread: float = 0.02        # relative sd of u, the force model's a_h (model error)
+    # Wave base (a ship's heave and surge): a_h and a_z the derivatives of stationary velocities
+    wave_accel_sd: float = 1.0        # m/s^2, stationary sd of a_h and of a_z
+    wave_period: float = 4.0          # s, 2 pi / w0 of the velocity model (triple pole at -w0)
+    wave_bias_sd: float = 1e-3        # rad/s, least prior sd of the bias when the model starts
+    wave_wake: float = 0.5            # moving-base probability from which it runs in the shadow
+    heave_sigmas: float = 6.0         # g - |f_O|, or its a_z, in noise sd that show a heave
+    heave_accel: float = 0.5          # m/s^2, least |a_z| of the wave model that shows a heave
+    to_wave_rate: float = 1e-4        # 1/s, switching rate to the wave base once shown
+    from_wave_rate: float = 0.3       # 1/s, switching rate from it
+    wave_floor: float = 1e-4          # probability floor of either; the wave model sleeps there
 
 
 # Floors of the measurement variance, (m/s²)², and of the rate variance, (rad/s)²: about 1 µg
@@ -255,6 +265,16 @@ class GravityAngleFilter:
     not `reset`. A sample without a usable measurement (NaN S or C, or variances) only
     propagates; without a usable rate β is unknown (NaN) until the next measurement.
 
+    Wave base (a ship: heave and surge). The moving model reads a heave a_z as β (sensitivity
+    g̃ sin φ: 1 m/s² at φ = 5° is 30°). A third model, one for the filter, has
+    x = [β, b, v_h, a_h, j_h, v_z, a_z, j_z] with S = (g + a_z) sin β − a_h cos β,
+    C = (g + a_z) cos β + a_h sin β: a_h and a_z are the derivatives of stationary velocities
+    (a triple pole at 2π / `wave_period`, sd `wave_accel_sd`), so they have no response at zero
+    frequency: β is anchored by the means of the specific force, as a single-IMU filter's is,
+    and a gyro bias is observable (learned here). It runs in the shadow while the base moves
+    and competes with the branch mixture once a heave shows (see `_wave_step`); while it is
+    likely the a_z = 0 models take its β, b and a_h (IMM mixing), and β is the mixture of both.
+
     A model is a flat tuple (β, b, a, P_ββ, P_βb, P_βa, P_bb, P_ba, P_aa), the still model's a
     being its residual e; a branch is [log weight, still, moving, P(still), u of its still model].
     """
@@ -276,6 +296,11 @@ class GravityAngleFilter:
         # G_F, G_ψ and their covariance (11, 12, 22)
         self._gains = (0.0, 0.0, tun.force_gain_sd ** 2, 0.0, tun.lever_gain_sd ** 2)
         self._dt_cache = (math.nan, None)
+        self._wave_cache = (math.nan, None)
+        # the wave model (None: asleep), its probability (0: in the shadow), and the time from
+        # which the base counts as still
+        self._wave, self._wave_p, self._wave_quiet = None, 0.0, math.nan
+        self._wave_trusted = False
 
     @property
     def gyro_bias_estimate(self):
@@ -324,11 +349,29 @@ class GravityAngleFilter:
         rate_variance = max(rate_variance, _MIN_RATE_VARIANCE)
         constants = self._constants(dt)
         signs = len(self._branches) > 1
+        wave, share = self._wave, None
+        if wave is not None:
+            wave_constants = self._wave_constants(dt)
+            wave = self._propagate_wave(*wave, constants, wave_constants, mean_rate,
+                                        rate_variance)
+            if self._wave_p:
+                to_wave, from_wave = wave_constants[:2]
+                nu = self._wave_p
+                prior_wave = (1.0 - from_wave) * nu + to_wave * (1.0 - nu)
+                # what the a_z = 0 models take from the wave model (IMM mixing)
+                share = from_wave * nu / (1.0 - prior_wave)
         branches = []
+        # per branch: its prior weight, models, P(still) and u before the update, P(still)
+        # after it and the -2 log-likelihood of the sample (the wave model's competitors)
+        rivals = []
         for branch in self._branches:
             weight, mu, still, moving = self._predict(branch, constants, mean_rate,
                                                       rate_variance)
             u = branch[4]
+            if share is not None:
+                still, moving = (_mix_in(model, wave, share, shift)
+                                 for model, shift in ((still, u), (moving, 0.0)))
+            rival = [weight, still, moving, mu, u]
             if measured:
                 still, u, still_fit = self._correct(still, s, c, s_variance, c_variance,
                                                     sc_covariance, inputs, False, signs)
@@ -350,13 +393,81 @@ class GravityAngleFilter:
                                        ) - 0.5 * best
                 floor = tun.probability_floor
                 mu = min(max(w_still / total, floor), 1.0 - floor)
+                rivals.append(rival + [mu, best - 2.0 * math.log(total)])
             branches.append([weight, still, moving, mu, u])
         self._branches = self._prune(branches)
         beta, var_beta = self._output()
         if inputs is not None and measured and len(self._branches) == 1:
             self._learn_force_model(dt, beta, var_beta, s, c, s_variance, c_variance,
                                     sc_covariance, inputs)
+        if measured:
+            self._wave_step(wave, rivals, s, c, s_variance, c_variance, sc_covariance,
+                            prior_wave if share is not None else 0.0)
+        else:
+            self._wave = wave
+        if self._wave_p:
+            x, p = self._wave
+            nu = self._wave_p
+            d = x[0] - beta
+            return beta + nu * d, var_beta + nu * (p[0, 0] - var_beta) + nu * (1.0 - nu) * d * d
         return beta, var_beta
+
+    def _wave_step(self, wave, rivals, s, c, var_s, var_c, cov, prior_wave):
+        """
+        Update the wave model and its probability against the a_z = 0 models (`rivals`).
+
+        It runs in the shadow (no say in β) from the sample where the moving model becomes
+        likely, started from the still model (the base was still until then, and the moving
+        model takes a heave for β); it competes once a heave shows, in |f_O| below g (no a_h
+        gives that with a_z = 0) or in its own a_z far from 0: its likelihood alone would
+        let it win on bases it fits better but anchors worse (an oscillating a_h, a_z = 0).
+        It is not restarted from the others (they would hand on their take of the heave), and
+        sleeps at its floor or, in the shadow, once the base has been still for `wave_period`.
+        """
+        tun = self._tuning
+        _, still, moving, prior_mu, u, mu, _ = min(rivals, key=lambda r: r[5])  # most moving
+        top = max(r[0] for r in rivals)
+        best = min(r[6] for r in rivals)
+        old_fit = best - 2.0 * math.log(
+            sum(math.exp(r[0] - top - 0.5 * (r[6] - best)) for r in rivals)
+            / sum(math.exp(r[0] - top) for r in rivals))
+        if 1.0 - mu > tun.wave_wake:
+            self._wave_quiet = self._t + tun.wave_period
+        if wave is None:
+            if 1.0 - mu <= tun.wave_wake:
+                self._wave = None
+                return
+            wave = self._wake(still, u)
+            # its a_z tells a heave only if it started on a still base: from a moving one its
+            # β may be on the wrong side of θ (the sign of φ), and a_z makes up for that; its
+            # β is then as unknown as at a start
+            self._wave_trusted = prior_mu > 0.5
+            if not self._wave_trusted:
+                wave[1][0, 0] = max(wave[1][0, 0], tun.start_beta_sd ** 2)
+        wave, fit = self._correct_wave(wave, s, c, var_s, var_c, cov)
+        if fit is None:
+            self._wave, self._wave_p = None, 0.0
+            return
+        self._wave = wave
+        if prior_wave:
+            best = min(fit, old_fit)
+            w_wave = prior_wave * math.exp(-0.5 * (fit - best))
+            nu = w_wave / (w_wave + (1.0 - prior_wave) * math.exp(-0.5 * (old_fit - best)))
+            if nu <= tun.wave_floor:
+                self._wave, self._wave_p = None, 0.0
+            else:
+                self._wave_p = min(nu, 1.0 - tun.wave_floor)
+            return
+        g2 = s * s + c * c
+        excess = self._gravity - math.sqrt(g2)
+        a_z, var_z = wave[0][6], wave[1][6, 6]
+        if (excess > 0.0 and excess * excess * g2 > tun.heave_sigmas ** 2 * (
+                s * s * var_s + 2.0 * s * c * cov + c * c * var_c)) or (
+                self._wave_trusted and abs(a_z) > tun.heave_accel
+                and a_z * a_z > tun.heave_sigmas ** 2 * var_z):
+            self._wave_p = tun.wave_floor
+        elif self._t > self._wave_quiet:
+            self._wave = None  # the base has been still for a wave period
 
     def _constants(self, dt):
         """Return the switching probabilities, decays and a_h noises over dt (cached)."""
@@ -503,6 +614,100 @@ class GravityAngleFilter:
                 var_t * var_r / (r2 * r2))
         return updated, u, (fit, sign_fit)
 
+    def _wave_constants(self, dt):
+        """Return the switching probabilities and one axis's (v, a, j) transition and noise."""
+        cached_dt, constants = self._wave_cache
+        if abs(dt - cached_dt) <= 1e-9 * dt:
+            return constants
+        tun = self._tuning
+        w0 = 2.0 * math.pi / tun.wave_period
+        # v' = a, a' = j, j' = −w0³ v − 3 w0² a − 3 w0 j + white noise (a triple pole at −w0):
+        # v stationary, so a has no response at zero frequency, and a is smooth (a sample's
+        # step of a is j dt, not the noise's). exp(A dt) = e^(−w0 dt) (I + N dt + N² dt² / 2)
+        # with N = A + w0 I nilpotent; the noise is what keeps the stationary covariance.
+        a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w0 ** 3, -3.0 * w0 * w0, -3.0 * w0]])
+        n = a + w0 * np.eye(3)
+        f = math.exp(-w0 * dt) * (np.eye(3) + n * dt + n @ n * (0.5 * dt * dt))
+        # A P + P Aᵀ + B Bᵀ = 0, scaled to var a = wave_accel_sd²
+        lyapunov = np.kron(np.eye(3), a) + np.kron(a, np.eye(3))
+        drive = np.zeros((3, 3))
+        drive[2, 2] = 1.0
+        stationary = np.linalg.solve(lyapunov, -drive.ravel()).reshape(3, 3)
+        stationary *= tun.wave_accel_sd ** 2 / stationary[1, 1]
+        constants = (1.0 - math.exp(-tun.to_wave_rate * dt),
+                     1.0 - math.exp(-tun.from_wave_rate * dt),
+                     f, stationary - f @ stationary @ f.T, stationary)
+        self._wave_cache = (dt, constants)
+        return constants
+
+    def _wake(self, still, u):
+        """
+        Return the wave model started from a still model before this sample's update.
+
+        That is where the base still looked still (once the moving model wins, it has taken
+        the heave for β). β and b are the still model's, a_h its u + e; the velocities, a_h,
+        a_z and their rates are stationary; b's variance is at least `wave_bias_sd`², since the
+        bias is observable here (a gyro drift is a ramp of the apparent a_h that a stationary
+        velocity cannot follow).
+        """
+        x, p = _unpack(still)
+        x[2] += u
+        wave_x = np.zeros(8)
+        wave_p = np.zeros((8, 8))
+        wave_x[_COMMON] = x
+        wave_p[:2, :2] = p[:2, :2]
+        wave_p[1, 1] = max(wave_p[1, 1], self._tuning.wave_bias_sd ** 2)
+        wave_p[2:5, 2:5] = wave_p[5:8, 5:8] = self._wave_constants(self._dt_cache[0])[4]
+        return wave_x, wave_p
+
+    @staticmethod
+    def _propagate_wave(x, c, constants, wave_constants, rate, rate_variance):
+        """Return the wave model propagated over dt with the mean body rate."""
+        walk, dt = constants[6:]
+        f, q = wave_constants[2:4]
+        transition = np.eye(8)
+        transition[0, 1] = -dt
+        transition[2:5, 2:5] = transition[5:8, 5:8] = f
+        c = transition @ c @ transition.T
+        c[0, 0] += rate_variance * dt * dt
+        c[1, 1] += walk
+        c[2:5, 2:5] += q
+        c[5:8, 5:8] += q
+        x = transition @ x
+        x[0] += rate * dt
+        return x, c
+
+    def _correct_wave(self, model, s, c, var_s, var_c, cov):
+        """
+        Update the wave model with (S, C); return it and the sample's -2 log-likelihood.
+
+        S = (g + a_z) sin β − a_h cos β, C = (g + a_z) cos β + a_h sin β. The bias is learned
+        here (see `_wake`); the Joseph form keeps the covariance symmetric and positive.
+        """
+        x, p = model
+        beta, a_h, a_z = x[0], x[3], x[6]
+        sin_b, cos_b = math.sin(beta), math.cos(beta)
+        vertical = self._gravity + a_z
+        s_pred = vertical * sin_b - a_h * cos_b
+        c_pred = vertical * cos_b + a_h * sin_b
+        n = np.array([s - s_pred, c - c_pred])
+        h = np.zeros((2, 8))
+        h[0, 0], h[0, 3], h[0, 6] = c_pred, -cos_b, sin_b
+        h[1, 0], h[1, 3], h[1, 6] = -s_pred, sin_b, cos_b
+        ph = p @ h.T
+        cov_n = h @ ph + np.array([[var_s + _MIN_VARIANCE, cov], [cov, var_c + _MIN_VARIANCE]])
+        s00, s01, s11 = cov_n[0, 0], cov_n[0, 1], cov_n[1, 1]
+        det = s00 * s11 - s01 * s01
+        if not (s00 > 0.0 and det > 1e-12 * s00 * s11):
+            return model, None
+        inverse = np.array([[s11, -s01], [-s01, s00]]) / det
+        gain = ph @ inverse
+        kph = gain @ ph.T
+        p = p - kph - kph.T + gain @ cov_n @ gain.T
+        x = x + gain @ n
+        # the same constant as `_correct`'s: the two compare
+        return (x, 0.5 * (p + p.T)), float(n @ inverse @ n) + math.log(det)
+
     def _learn_force_model(self, dt, beta, var_beta, s, c, var_s, var_c, cov, inputs):
         """Add one sample to the force model's normal equations; solve them with the prior."""
         tun = self._tuning
@@ -553,6 +758,7 @@ class GravityAngleFilter:
 
     def _start(self, s, c, var_s, var_c, cov, inputs):
         tun = self._tuning
+        self._wave, self._wave_p = None, 0.0
         g = self._gravity
         g2 = s * s + c * c
         g_tilde = math.sqrt(g2)
@@ -623,6 +829,40 @@ class GravityAngleFilter:
         _, still, moving, mu, _ = self._branches[0]
         self._bias, self._bias_variance = _mixture(still, moving, mu, 1, 6)
         return beta, var_beta
+
+
+# The wave model's states [β, b, v_h, a_h, j_h, v_z, a_z, j_z]: those it shares with the others.
+_COMMON = [0, 1, 3]
+
+
+def _unpack(model):
+    """Return the mean (3,) and covariance (3, 3) of a flat still or moving model."""
+    beta, bias, a, pbb, pbg, pba, pgg, pga, paa = model
+    return (np.array([beta, bias, a]),
+            np.array([[pbb, pbg, pba], [pbg, pgg, pga], [pba, pga, paa]]))
+
+
+def _pack(x, c):
+    """Return the flat model of a mean (3,) and covariance (3, 3)."""
+    return (float(x[0]), float(x[1]), float(x[2]), float(c[0, 0]), float(c[0, 1]),
+            float(c[0, 2]), float(c[1, 1]), float(c[1, 2]), float(c[2, 2]))
+
+
+def _mix_in(model, wave, share, shift):
+    """Return a flat model mixed with the wave model's β, b and a_h (less shift) by share."""
+    x, p = _unpack(model)
+    wave_x, wave_p = wave
+    y = wave_x[_COMMON]
+    y[2] -= shift
+    return _pack(*_mix(((1.0 - share, x, p), (share, y, wave_p[np.ix_(_COMMON, _COMMON)])))[1:])
+
+
+def _mix(terms):
+    """Return the total weight, mean and covariance of weighted (weight, mean, cov) terms."""
+    total = sum(w for w, _, _ in terms)
+    mean = sum(w * x for w, x, _ in terms) / total
+    cov = sum(w * (c + np.outer(x - mean, x - mean)) for w, x, c in terms) / total
+    return total, mean, cov
 
 
 def _mixture(still, moving, mu, i, ii):
