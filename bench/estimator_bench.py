@@ -24,7 +24,8 @@ Estimators:
   closed_form, fused   the VDI pair (FRONT/REAR) plus the gyro; they estimate θ, the angle to the
                        DEA, and β, the angle to gravity, from the gyro anchored by the specific
                        force at O (estimate.GravityAngleFilter; its models of a_z = 0 read the
-                       heave of 'ship' as β, its wave model takes it once it shows); φ = β − θ. On 'square', 'dea_step' and
+                       heave of 'ship' as β, its wave model takes it once it shows);
+                       φ = β − θ. On 'square', 'dea_step' and
                        'dea_held' the sign of φ is unobservable until the DEA first moves, at
                        t = 2 s: on 'square' the first sample counted is the step, which
                        decides; on the others the first ones counted are undecided.

@@ -362,8 +362,10 @@ class GravityAngleFilter:
                 share = from_wave * nu / (1.0 - prior_wave)
         branches = []
         # per branch: its prior weight, models, P(still) and u before the update, P(still)
-        # after it and the -2 log-likelihood of the sample (the wave model's competitors)
+        # after it, and the best -2 log-likelihood and the likelihood sum (relative to it) of
+        # the sample: the wave model's competitors
         rivals = []
+        least = 1.0
         for branch in self._branches:
             weight, mu, still, moving = self._predict(branch, constants, mean_rate,
                                                       rate_variance)
@@ -371,7 +373,7 @@ class GravityAngleFilter:
             if share is not None:
                 still, moving = (_mix_in(model, wave, share, shift)
                                  for model, shift in ((still, u), (moving, 0.0)))
-            rival = [weight, still, moving, mu, u]
+            prior = weight, still, moving, mu, u
             if measured:
                 still, u, still_fit = self._correct(still, s, c, s_variance, c_variance,
                                                     sc_covariance, inputs, False, signs)
@@ -393,14 +395,16 @@ class GravityAngleFilter:
                                        ) - 0.5 * best
                 floor = tun.probability_floor
                 mu = min(max(w_still / total, floor), 1.0 - floor)
-                rivals.append(rival + [mu, best - 2.0 * math.log(total)])
+                rivals.append(prior + (mu, best, total))
+                if mu < least:
+                    least = mu
             branches.append([weight, still, moving, mu, u])
         self._branches = self._prune(branches)
         beta, var_beta = self._output()
         if inputs is not None and measured and len(self._branches) == 1:
             self._learn_force_model(dt, beta, var_beta, s, c, s_variance, c_variance,
                                     sc_covariance, inputs)
-        if measured:
+        if measured and (wave is not None or 1.0 - least > tun.wave_wake):
             self._wave_step(wave, rivals, s, c, s_variance, c_variance, sc_covariance,
                             prior_wave if share is not None else 0.0)
         else:
@@ -425,11 +429,12 @@ class GravityAngleFilter:
         sleeps at its floor or, in the shadow, once the base has been still for `wave_period`.
         """
         tun = self._tuning
-        _, still, moving, prior_mu, u, mu, _ = min(rivals, key=lambda r: r[5])  # most moving
+        _, still, moving, prior_mu, u, mu, _, _ = min(rivals, key=lambda r: r[5])  # most moving
         top = max(r[0] for r in rivals)
-        best = min(r[6] for r in rivals)
+        fits = [r[6] - 2.0 * math.log(r[7]) for r in rivals]
+        best = min(fits)
         old_fit = best - 2.0 * math.log(
-            sum(math.exp(r[0] - top - 0.5 * (r[6] - best)) for r in rivals)
+            sum(math.exp(r[0] - top - 0.5 * (f - best)) for r, f in zip(rivals, fits))
             / sum(math.exp(r[0] - top) for r in rivals))
         if 1.0 - mu > tun.wave_wake:
             self._wave_quiet = self._t + tun.wave_period
