@@ -14,6 +14,8 @@ Scenarios (60 s each, --quick 20 s):
             DEA jumps by 23°)
   square50  the same square wave with raised-cosine edges of 50 ms (vdi_sim 'smooth_square')
   ship      the sway on a base with surge 1.5 m/s² at 0.2 Hz and heave 1 m/s² at 0.25 Hz
+  elevator  the sway in an elevator: a_z = +1.5 m/s² for 2 s, 4 s at constant speed, −1.5 m/s²
+            for 2 s, 4 s at rest (a 12 s ride, repeated; no horizontal motion)
   bias      the sway on a still base for 600 s (--quick 120 s), gyro bias 0.5°/s
   dea_step  base a_h = ±3 m/s², period 4 s, raised-cosine edges of 0.1 s; a balancing loop
             (critically damped, settles in 1.5 s) holds the body on the DEA: θ jumps by 34°
@@ -84,8 +86,8 @@ TARGETS = {'static': 0.02, 'sway': 0.02, 'square': 0.15, 'square50': 0.10, 'ship
 BETA_TARGETS = {'static': (0.05, 0.2), 'sway': (0.1, None), 'square': (None, 0.894),
                 'dea_step': (None, 15.2), 'dea_mirror': (None, 24.2), 'dea_held': (None, 35.5),
                 'bias': (None, 4.7)}
-SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'bias', 'dea_step', 'dea_mirror',
-             'dea_held')
+SCENARIOS = ('static', 'sway', 'square', 'square50', 'ship', 'elevator', 'bias', 'dea_step',
+             'dea_mirror', 'dea_held')
 Kinematics = namedtuple('Kinematics', 'beta omega omega_dot base_acceleration '
                         'base_vertical_acceleration')
 
@@ -184,6 +186,9 @@ def scenario(name, rate, quick):
         elif name == 'ship':
             a_h, a_z = sampled(make_profile('sine', amplitude=1.5, period=5.0,
                                             heave_amplitude=1.0, heave_period=4.0), t)
+        elif name == 'elevator':
+            ride = t % 12.0
+            a_z = 1.5 * ((ride >= 2.0) & (ride < 4.0)) - 1.5 * ((ride >= 8.0) & (ride < 10.0))
     bias = math.radians(0.5) if name == 'bias' else 0.0
     return t, Kinematics(beta, omega, omega_dot, a_h, a_z), bias
 
