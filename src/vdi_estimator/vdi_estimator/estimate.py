@@ -282,6 +282,7 @@ class GravityAngleFilter:
     def __init__(self, gravity, tuning=None):
         self._gravity = float(gravity)
         self._tuning = GravityTuning() if tuning is None else tuning
+        self._wave_drift, self._wave_stationary = _wave_axis(self._tuning)
         self.reset()
 
     def reset(self):
@@ -429,7 +430,7 @@ class GravityAngleFilter:
         sleeps at its floor or, in the shadow, once the base has been still for `wave_period`.
         """
         tun = self._tuning
-        _, still, moving, prior_mu, u, mu, _, _ = min(rivals, key=lambda r: r[5])  # most moving
+        _, still, _, prior_mu, u, mu, _, _ = min(rivals, key=lambda r: r[5])  # most moving
         top = max(r[0] for r in rivals)
         fits = [r[6] - 2.0 * math.log(r[7]) for r in rivals]
         best = min(fits)
@@ -626,22 +627,14 @@ class GravityAngleFilter:
             return constants
         tun = self._tuning
         w0 = 2.0 * math.pi / tun.wave_period
-        # v' = a, a' = j, j' = −w0³ v − 3 w0² a − 3 w0 j + white noise (a triple pole at −w0):
-        # v stationary, so a has no response at zero frequency, and a is smooth (a sample's
-        # step of a is j dt, not the noise's). exp(A dt) = e^(−w0 dt) (I + N dt + N² dt² / 2)
-        # with N = A + w0 I nilpotent; the noise is what keeps the stationary covariance.
-        a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w0 ** 3, -3.0 * w0 * w0, -3.0 * w0]])
-        n = a + w0 * np.eye(3)
+        # exp(A dt) = e^(−w0 dt) (I + N dt + N² dt² / 2) with N = A + w0 I nilpotent (see
+        # _wave_axis); the noise is what keeps the stationary covariance.
+        n = self._wave_drift + w0 * np.eye(3)
         f = math.exp(-w0 * dt) * (np.eye(3) + n * dt + n @ n * (0.5 * dt * dt))
-        # A P + P Aᵀ + B Bᵀ = 0, scaled to var a = wave_accel_sd²
-        lyapunov = np.kron(np.eye(3), a) + np.kron(a, np.eye(3))
-        drive = np.zeros((3, 3))
-        drive[2, 2] = 1.0
-        stationary = np.linalg.solve(lyapunov, -drive.ravel()).reshape(3, 3)
-        stationary *= tun.wave_accel_sd ** 2 / stationary[1, 1]
+        stationary = self._wave_stationary
         constants = (1.0 - math.exp(-tun.to_wave_rate * dt),
                      1.0 - math.exp(-tun.from_wave_rate * dt),
-                     f, stationary - f @ stationary @ f.T, stationary)
+                     f, stationary - f @ stationary @ f.T)
         self._wave_cache = (dt, constants)
         return constants
 
@@ -662,7 +655,7 @@ class GravityAngleFilter:
         wave_x[_COMMON] = x
         wave_p[:2, :2] = p[:2, :2]
         wave_p[1, 1] = max(wave_p[1, 1], self._tuning.wave_bias_sd ** 2)
-        wave_p[2:5, 2:5] = wave_p[5:8, 5:8] = self._wave_constants(self._dt_cache[0])[4]
+        wave_p[2:5, 2:5] = wave_p[5:8, 5:8] = self._wave_stationary
         return wave_x, wave_p
 
     @staticmethod
@@ -840,6 +833,25 @@ class GravityAngleFilter:
 _COMMON = [0, 1, 3]
 
 
+def _wave_axis(tuning):
+    """
+    Return the drift matrix A and the stationary covariance of one wave axis's (v, a, j).
+
+    v' = a, a' = j, j' = −w0³ v − 3 w0² a − 3 w0 j + white noise (a triple pole at −w0): v
+    stationary, so a has no response at zero frequency, and a is smooth (a sample's step of a
+    is j dt, not the noise's). The covariance solves A P + P Aᵀ + B Bᵀ = 0, scaled to
+    var a = `wave_accel_sd`²; it depends on the tuning only.
+    """
+    w0 = 2.0 * math.pi / tuning.wave_period
+    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w0 ** 3, -3.0 * w0 * w0, -3.0 * w0]])
+    lyapunov = np.kron(np.eye(3), a) + np.kron(a, np.eye(3))
+    drive = np.zeros((3, 3))
+    drive[2, 2] = 1.0
+    stationary = np.linalg.solve(lyapunov, -drive.ravel()).reshape(3, 3)
+    stationary *= tuning.wave_accel_sd ** 2 / stationary[1, 1]
+    return a, stationary
+
+
 def _unpack(model):
     """Return the mean (3,) and covariance (3, 3) of a flat still or moving model."""
     beta, bias, a, pbb, pbg, pba, pgg, pga, paa = model
@@ -859,15 +871,12 @@ def _mix_in(model, wave, share, shift):
     wave_x, wave_p = wave
     y = wave_x[_COMMON]
     y[2] -= shift
-    return _pack(*_mix(((1.0 - share, x, p), (share, y, wave_p[np.ix_(_COMMON, _COMMON)])))[1:])
-
-
-def _mix(terms):
-    """Return the total weight, mean and covariance of weighted (weight, mean, cov) terms."""
-    total = sum(w for w, _, _ in terms)
-    mean = sum(w * x for w, x, _ in terms) / total
-    cov = sum(w * (c + np.outer(x - mean, x - mean)) for w, x, c in terms) / total
-    return total, mean, cov
+    keep = 1.0 - share
+    total = keep + share
+    mean = (keep * x + share * y) / total
+    cov = (keep * (p + np.outer(x - mean, x - mean))
+           + share * (wave_p[np.ix_(_COMMON, _COMMON)] + np.outer(y - mean, y - mean))) / total
+    return _pack(mean, cov)
 
 
 def _mixture(still, moving, mu, i, ii):
