@@ -178,12 +178,23 @@ class ClosedFormEstimator:
         """
         Return the Estimate of one synchronized sample taken at time t (s).
 
+        See update_fields for the arguments.
+        """
+        return Estimate(*self.update_fields(t, front, rear, gyro_rate, accel_variance,
+                                            gyro_variance, gyro_valid, applied_effort))
+
+    def update_fields(self, t, front, rear, gyro_rate, accel_variance, gyro_variance,
+                      gyro_valid=True, applied_effort=None):
+        """
+        Return the fields of update's Estimate, in ESTIMATE_FIELDS order, as a tuple.
+
         accel_variance: scalar, per axis [x, y, z], per sensor [front, rear], or
         [[front x, y, z], [rear x, y, z]].
         gyro_rate and gyro_variance are ignored (may be None) when gyro_valid is False.
         applied_effort: the effort held over the interval that ends at t, None if unknown; used
         (by β) only with actuation 'acceleration', where it is the base force in N.
-        Never raises on the values of a reading.
+        Never raises on the values of a reading. A tuple, for estimators built on this one: a
+        frozen dataclass costs about 4 us to build.
         """
         bx, by, bz = self._front_bias
         x, y, z = front
@@ -209,14 +220,14 @@ class ClosedFormEstimator:
                                         omega, var_omega)
         else:
             c, var_c, cov = cosine_accelerometers(lever, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr)
-        return Estimate(*self._finish(
+        return self._finish(
             float(t), omega_dot, var_omega_dot, s, var_s, c, var_c, cov, omega, var_omega,
             cov_s_omega_dot, cov_c_omega_dot,
             None if applied_effort is None else float(applied_effort), gyro_ok,
             not math.isfinite(fxf + fyf + fzf + fxr + fyr + fzr),
             bool(gyro_valid) and not gyro_ok,
             not math.isfinite(vxf + vyf + vzf + vxr + vyr + vzr + (var_omega if gyro_ok else 0.0)),
-            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr)))
+            out_of_plane(fyf, vyf) | out_of_plane(fyr, vyr))
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):

@@ -85,6 +85,8 @@ THETA, OMEGA, OMEGA_DOT, JERK, GYRO_BIAS, DEA_RATE, G_TILDE, RATE_GAIN, DEA_GAIN
 _SIZES = {None: 7, 'torque': 8, 'acceleration': 9}
 # Floor of every measurement variance, (m/s²)² or (rad/s)²: far below any real sensor's.
 _MIN_VARIANCE = 1e-12
+# The Estimate fields from theta on: those of the filter's output.
+_FILTERED = ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]
 # States corrected at a jump (the others are consider states there).
 _KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 
@@ -128,9 +130,8 @@ def _row_template(size, gyro_row, omega_dot_row):
     return h
 
 
-# _ROW_TEMPLATES[size][(gyro row present, −ζ1z/d row present)]
-_ROW_TEMPLATES = {size: {(a, b): _row_template(size, a, b) for a in (False, True)
-                         for b in (False, True)} for size in (7, 8, 9)}
+# The rows of a full update: ω_g, −ζ1z/d, −ζ2x, ζ2z all present.
+_EVERY_ROW = (True, True, True, True)
 # Entries (model, row, state) of the −ζ2x and ζ2z rows that depend on the state, as _solve
 # lists their values.
 _ZETA2_ENTRIES = (np.repeat([0, 1], 6), np.tile([2, 2, 2, 3, 3, 3], 2),
@@ -208,15 +209,20 @@ class FusedEstimator:
         if actuation not in ACTUATIONS:
             raise ValueError(f'actuation must be one of {ACTUATIONS}, got {actuation!r}')
         self._size = _SIZES[actuation]
-        # Estimate fields the filter replaces in the closed form's estimate (see the docstring).
-        self._replaced = tuple(name for name in ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]
-                               if actuation != 'acceleration'
-                               or name not in ('theta_dot', 'theta_dot_variance'))
+        # Estimate fields from theta on (_FILTERED) where the closed form's are kept, and those
+        # the filter replaces, by their index in _FILTERED (see the docstring).
+        kept = ('theta_dot', 'theta_dot_variance') if actuation == 'acceleration' else ()
+        self._kept = tuple(i for i, name in enumerate(_FILTERED) if name in kept)
+        self._replaced = tuple((i, name) for i, name in enumerate(_FILTERED) if name not in kept)
         self._closed = ClosedFormEstimator(geometry, gravity, centripetal_source, min_g_tilde,
                                            gyro_bias, accel_bias, actuation)
         self._distance, self._baseline = geometry_lengths(geometry)
         self._tuning = FusedTuning() if tuning is None else tuning
         self._noise_dt = self._transition_dt = math.nan
+        # H with its constant entries, by (gyro row present, −ζ1z/d row present); _solve
+        # writes the others
+        self._row_templates = {(a, b): _row_template(self._size, a, b) for a in (False, True)
+                               for b in (False, True)}
         self.reset()
 
     @property
@@ -271,26 +277,24 @@ class FusedEstimator:
         applied_effort: the effort held over the interval that ends at t (N m in torque mode, N
         in acceleration mode), None if unknown; used only with an actuation.
         """
-        closed = self._closed.update(t, front, rear, gyro_rate, accel_variance, gyro_variance,
-                                     gyro_valid, applied_effort)
-        if closed.status == STATUS_INVALID:
+        closed = self._closed.update_fields(t, front, rear, gyro_rate, accel_variance,
+                                            gyro_variance, gyro_valid, applied_effort)
+        status, message, theta, _, _, g_tilde, _, beta, var_theta, _, var_g, var_beta = closed
+        if status == STATUS_INVALID:
             self._x = None
             self._effort_step(applied_effort)
-            return closed
+            return Estimate(*closed)
         (bxf, _, bzf), (bxr, _, bzr) = self._closed.accel_bias
         vxf, _, vzf, vxr, _, vzr = split_accel_variance(accel_variance)
         z = _measurements(self._baseline, float(front[0]) - bxf,
                           float(front[2]) - bzf, float(rear[0]) - bxr, float(rear[2]) - bzr,
                           vxf, vzf, vxr, vzr)
         gyro = (float(gyro_rate), max(float(gyro_variance), _MIN_VARIANCE)) if gyro_valid else None
-        fields = self._step(
-            float(t), gyro, self._effort_step(applied_effort), *z, closed.theta,
-            closed.theta_variance, closed.g_tilde, closed.g_tilde_variance, closed.beta,
-            closed.beta_variance)
-        # The closed form's fields where the filter's are not taken (see the module docstring).
-        return Estimate(closed.status, closed.message, **{
-            name: fields[name] if name in self._replaced else getattr(closed, name)
-            for name in ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]})
+        fields = self._step(float(t), gyro, self._effort_step(applied_effort), *z, theta,
+                            var_theta, g_tilde, var_g, beta, var_beta)
+        for i in self._kept:
+            fields[i] = closed[2 + i]
+        return Estimate(status, message, *fields)
 
     def batch(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
               applied_effort=None):
@@ -329,8 +333,8 @@ class FusedEstimator:
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
             fields = self._step(row[0], gyro, effort_step, *row[3:])
-            for name in self._replaced:
-                out[name][k] = fields[name]
+            for i, name in self._replaced:
+                out[name][k] = fields[i]
         return out
 
     def _effort_step(self, effort):
@@ -344,7 +348,7 @@ class FusedEstimator:
     def _step(self, t, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
               var_cosine, cf_theta, cf_theta_variance, cf_g_tilde, cf_g_tilde_variance, beta,
               beta_variance):
-        """Filter one valid sample; return the Estimate fields from theta on."""
+        """Filter one valid sample; return the Estimate fields from theta on (a list)."""
         tun = self._tuning
         dt = t - self._t
         self._t = t
@@ -367,17 +371,15 @@ class FusedEstimator:
     @staticmethod
     def _output(combined, beta, beta_variance):
         """
-        Return the Estimate fields from theta on, by name; β is the closed form's, φ = β − θ.
+        Return the Estimate fields from theta on (a list); β is the closed form's, φ = β − θ.
 
         The closed form's GravityAngleFilter is fed its specific force and the gyro less the
         configured bias, both white, unlike the filtered θ, g̃, ω; the fused filter's learned
         bias is not used: it is unobservable while the DEA moves, and learned wrong there.
         """
         theta, omega, omega_dot, g_tilde, var_theta, var_omega, var_g = combined[:7]
-        return {'theta': theta, 'theta_dot': omega, 'theta_ddot': omega_dot, 'g_tilde': g_tilde,
-                'phi': beta - theta, 'beta': beta, 'theta_variance': var_theta,
-                'theta_dot_variance': var_omega, 'g_tilde_variance': var_g,
-                'beta_variance': beta_variance}
+        return [theta, omega, omega_dot, g_tilde, beta - theta, beta, var_theta, var_omega,
+                var_g, beta_variance]
 
     def _start(self, gyro, omega_dot, var_omega_dot, theta, var_theta, g_tilde, var_g):
         """(Re)start both models from the closed form, keeping the learned gyro bias."""
@@ -399,6 +401,7 @@ class FusedEstimator:
         p[THETA, THETA] = max(var_theta, gain * gain * var_omega_dot)
         self._x = np.array([x, x])
         self._p = np.array([p, p])
+        self._mixing_terms = np.empty((3, n, n))
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
         self._jumps = 0
@@ -471,16 +474,17 @@ class FusedEstimator:
         stay, leave = (1.0 - to_moving) * mu_steady, to_steady * mu_moving
         enter, keep = to_moving * mu_steady, (1.0 - to_steady) * mu_moving
         prior = (stay + leave, enter + keep)
-        # w[j, i]: weight of model i in the mixed start of model j
-        (w00, w01), (w10, w11) = ((stay / prior[0], leave / prior[0]),
-                                  (enter / prior[1], keep / prior[1]))
-        w = np.array(((w00, w01), (w10, w11)))
+        # w[j, i]: weight of model i in the mixed start of model j; w[j, 2] that of the spread
+        # of the means (the mixed covariance: mean of the covariances plus that spread)
+        w00, w01, w10, w11 = stay / prior[0], leave / prior[0], enter / prior[1], keep / prior[1]
+        w = np.array(((w00, w01, w00 * w01), (w10, w11, w10 * w11)))
         dx = x[0] - x[1]
+        terms = self._mixing_terms
+        terms[:2] = p
+        np.multiply.outer(dx, dx, out=terms[2])
         n = self._size
-        # mean of the covariances plus the spread of the means
-        spread = np.multiply.outer(np.array((w00 * w01, w10 * w11)), np.multiply.outer(dx, dx))
-        p = (w @ p.reshape(2, n * n)).reshape(2, n, n) + spread
-        x = w @ x
+        p = (w @ terms.reshape(3, n * n)).reshape(2, n, n)
+        x = w[:, :2] @ x
         f, f_t, q = self._transition(dt, effort_step)
         x = (f @ x[:, :, None])[:, :, 0]
         p = f @ p @ f_t + q
@@ -567,17 +571,19 @@ class FusedEstimator:
         mu0, mu1 = self._mu
         x0, x1 = self._x.tolist()
         p0, p1 = self._p.diagonal(0, 1, 2).tolist()
-        out = []
-        for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS):
-            # the mixture's variance: mean of the variances plus spread of the means
-            mean0, mean1 = x0[i], x1[i]
-            out += (mu0 * mean0 + mu1 * mean1,
-                    mu0 * p0[i] + mu1 * p1[i] + mu0 * mu1 * (mean0 - mean1) ** 2)
-        theta, var_theta, omega, var_omega, g_tilde, var_g, bias, var_bias = out
+        # each variance: the mean of the models' plus the spread of their means
+        spread = mu0 * mu1
+        d_theta, d_omega, d_g, d_bias = (x0[i] - x1[i] for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS))
         gains = tuple(mu0 * x0[i] + mu1 * x1[i] for i in range(RATE_GAIN, self._size))
         variances = tuple(mu0 * p0[i] + mu1 * p1[i] for i in range(RATE_GAIN, self._size))
-        return (theta, omega, mu0 * x0[OMEGA_DOT] + mu1 * x1[OMEGA_DOT], g_tilde, var_theta,
-                var_omega, var_g, bias, var_bias, gains + self._gains[len(gains):],
+        return (mu0 * x0[THETA] + mu1 * x1[THETA], mu0 * x0[OMEGA] + mu1 * x1[OMEGA],
+                mu0 * x0[OMEGA_DOT] + mu1 * x1[OMEGA_DOT], mu0 * x0[G_TILDE] + mu1 * x1[G_TILDE],
+                mu0 * p0[THETA] + mu1 * p1[THETA] + spread * d_theta * d_theta,
+                mu0 * p0[OMEGA] + mu1 * p1[OMEGA] + spread * d_omega * d_omega,
+                mu0 * p0[G_TILDE] + mu1 * p1[G_TILDE] + spread * d_g * d_g,
+                mu0 * x0[GYRO_BIAS] + mu1 * x1[GYRO_BIAS],
+                mu0 * p0[GYRO_BIAS] + mu1 * p1[GYRO_BIAS] + spread * d_bias * d_bias,
+                gains + self._gains[len(gains):],
                 variances + self._gain_variances[len(variances):],
                 math.isfinite(sum(p0) + sum(p1)) and min(x0[G_TILDE], x1[G_TILDE]) > 0.0)
 
@@ -593,7 +599,9 @@ class FusedEstimator:
         """
         lever = self._distance
         rate, omega_dot, sine, cosine = z
-        on_sine, on_cosine = (1.0 if present else 0.0 for present in rows[2:])
+        every_row = rows == _EVERY_ROW
+        on_sine = 1.0 if rows[2] else 0.0
+        on_cosine = 1.0 if rows[3] else 0.0
         entries, nus = [], []
         for state in x.tolist():
             theta, omega, alpha, _, bias, _, g_tilde = state[:7]
@@ -601,18 +609,20 @@ class FusedEstimator:
             entries += (on_sine * g_tilde * cos_t, -on_sine * lever, on_sine * sin_t,
                         -on_cosine * g_tilde * sin_t, -2.0 * on_cosine * lever * omega,
                         on_cosine * cos_t)
-            nu = (rate - omega - bias, omega_dot - alpha, sine - g_tilde * sin_t + lever * alpha,
-                  cosine - g_tilde * cos_t + lever * omega * omega)
-            nus.append([value if present else 0.0 for value, present in zip(nu, rows)])
-        h = _ROW_TEMPLATES[self._size][rows[:2]].copy()
+            nu = [rate - omega - bias, omega_dot - alpha, sine - g_tilde * sin_t + lever * alpha,
+                  cosine - g_tilde * cos_t + lever * omega * omega]
+            nus.append(nu if every_row else
+                       [value if present else 0.0 for value, present in zip(nu, rows)])
+        # the constant entries of H are those of its template; the others are all set here
+        h = self._row_templates[rows[:2]]
         h[_ZETA2_ENTRIES] = entries
         hp = h @ p
         ph = hp.transpose(0, 2, 1)
-        r0, r1, r2, r3 = (value if present else _ABSENT_VARIANCE
-                          for value, present in zip(variances, rows))
+        r0, r1, r2, r3 = variances if every_row else (
+            value if present else _ABSENT_VARIANCE for value, present in zip(variances, rows))
         solved, misfit, sine_nis = [], [], []
         # l ν_ω²: the second-order term of ζ2z over the ω innovation, largest of both models
-        curvature = lever * max(nu[0] * nu[0] for nu in nus)
+        curvature = lever * max(nus[0][0] ** 2, nus[1][0] ** 2)
         for s, (n0, n1, n2, n3) in zip((h @ ph).tolist(), nus):
             # S in 2x2 blocks: A of the rates' rows, B their coupling to the ζ2 rows, D
             (s00, s01, s02, s03), (_, s11, s12, s13), (_, _, s22, s23), (_, _, _, s33) = s
