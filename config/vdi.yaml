@@ -106,7 +106,7 @@
     settle_band: 0.01          # rad
     release_band: 0.02         # rad, > settle_band
     settle_dwell: 0.3          # s
-    settle_filter: 0.1         # s, complementary filter of the watched error; 0: raw
+    settle_filter: 1.0         # s, complementary filter of the error (settled law); 0: raw
     settle_min_sd: 0.0017453292519943296    # rad (0.1 deg); 0: always
     input_timeout: 0.1         # s of node time without a usable inclination: STALE_INPUT, effort 0
     enabled: true              # false: HOLD, effort 0
@@ -129,7 +129,7 @@
       settle_band: 0.01
       release_band: 0.02
       settle_dwell: 0.3
-      settle_filter: 0.1
+      settle_filter: 1.0
       settle_min_sd: 0.0017453292519943296
     acceleration:              # section 6; theta_hat = [K_d/r_C, I_C/r_C, m, m r_C]
       alpha: 1.0
@@ -145,5 +145,5 @@
       settle_band: 0.01
       release_band: 0.02
       settle_dwell: 0.3
-      settle_filter: 0.1
+      settle_filter: 1.0
       settle_min_sd: 0.0017453292519943296

@@ -106,21 +106,25 @@ def test_settled_gain_sets_equal_the_scalar_harness():
                                               (0.1, 0.0, 0.1, 0.05))]
     torque[2:] = [replace(s, base_profile=step) for s in torque[2:]]
     # The upright target watches beta, whose filter reports far less than settle_min_sd's 0.1
-    # deg: the first run never settles (the gate), the second has the gate off.
+    # deg: the first run never settles (the gate), the second has the gate off; the third
+    # regulates theta to the DEA.
     acceleration = [scheduled(replace(s, controller={
-        **s.controller, 'acceleration_target': 'upright', 'settle_min_sd': gate}), 0.1)
-        for s, gate in zip(random_scenarios('acceleration', 2, seed=12),
-                           (math.radians(0.1), 0.0))]
+        **s.controller, 'acceleration_target': target, 'settle_min_sd': gate}), 0.1)
+        for s, gate, target in zip(random_scenarios('acceleration', 3, seed=12),
+                                   (math.radians(0.1), 0.0, math.radians(0.1)),
+                                   ('upright', 'upright', 'dea'))]
     for scenarios, skip in ((torque, ('beta', 'phi', 'beta_variance')), (acceleration, ())):
         batch = run_batch(scenarios)
         for i, scenario in enumerate(scenarios):
             scalar = run_closed_loop(scenario)
             assert_same(batch.result(i), scalar, skip)
             states = settled_samples(scalar)
-            # Each run but the gated one switches to the settled gains; the swaying ones also
-            # back.
-            assert states.any() == (scenario.controller.get('settle_min_sd') != math.radians(
-                0.1)), i
+            # Each run but the gated upright one switches to the settled gains (the closed
+            # form's theta is noisy enough); the swaying ones also back.
+            controller = scenario.controller
+            gated = (controller.get('acceleration_target') == 'upright'
+                     and controller.get('settle_min_sd') == math.radians(0.1))
+            assert states.any() != gated, i
             if scenario.base_profile is not None:
                 assert (np.diff(states.astype(int)) == -1).any(), i
 

@@ -432,6 +432,7 @@ class _Controllers:
             setattr(self, name, np.array([getattr(law, name) for law in laws]))
         self.scheduled = np.array([law.scheduled for law in laws])
         self.error_filtered = np.full(len(laws), math.nan)
+        self.filter_samples = np.ones(len(laws))
         self.inside_since = np.full(len(laws), math.nan)
         self.settled = np.zeros(len(laws), dtype=bool)
 
@@ -440,7 +441,9 @@ class _Controllers:
         dt = t - self.t_prev
         restart = ~(dt >= 0.0)
         predicted = self.error_filtered + error_rate * dt
-        gain = np.where(dt >= self.settle_filter, 1.0, dt / self.settle_filter)
+        self.filter_samples = np.where(restart, 1.0, self.filter_samples + 1.0)
+        gain = np.where(dt >= self.settle_filter, 1.0,
+                        np.maximum(dt / self.settle_filter, 1.0 / self.filter_samples))
         self.error_filtered = np.where(restart, error, predicted + gain * (error - predicted))
         self.settled &= ~restart
         self.inside_since = np.where(restart, math.nan, self.inside_since)
@@ -464,6 +467,14 @@ class _Controllers:
             variance = estimate['theta_variance'] if self.torque else np.where(
                 self.upright, estimate['beta_variance'], estimate['theta_variance'])
             alpha, k = self._schedule(t, -angle, -rate, variance)
+            # the settled law regulates the filtered error
+            settled = self.settled & self.scheduled
+            angle = np.where(settled, -self.error_filtered, angle)
+            if self.torque:
+                theta = angle
+            else:
+                theta = np.where(self.upright, theta, angle)
+                estimate = {**estimate, 'beta': np.where(self.upright, angle, estimate['beta'])}
         if self.torque:
             inputs = (theta, rate, estimate['g_tilde'])
             filtered = -rate - alpha * theta

@@ -366,6 +366,27 @@ def test_schedule_filter_has_no_lag_and_removes_the_noise():
     assert 30 <= states.index(True) <= 60 and all(states[states.index(True):])
 
 
+def test_settled_law_regulates_the_filtered_error():
+    # At rest the filter's error is the mean of the errors since the start (its memory, 0.5 s,
+    # is longer than the 0.4 s run), and once settled the law acts on it, not on the sample's.
+    controller = TorqueController(**{**SCHEDULE, 'settle_filter': 0.5})
+    errors = np.random.default_rng(8).normal(0.0, 0.002, 40)
+    answers = run(controller, errors)
+    assert answers[-1][0]
+    mean = float(np.mean(errors))
+    settled, out = answers[-1]
+    assert abs(out.error + mean) < 1e-15
+    assert abs(out.effort - torque_effort(Sample(mean, 0.0), 1.5, 3000.0)) < 1e-9
+    # Past its memory the gain is dt / settle_filter.
+    controller = TorqueController(**{**SCHEDULE, 'settle_filter': 0.05})
+    run(controller, [0.0] * 40)
+    out = controller.update(0.4, Sample(theta=0.004, theta_dot=0.0))
+    assert controller.settled
+    assert abs(out.effort - torque_effort(Sample(0.004 * 0.01 / 0.05, 0.0), 1.5, 3000.0)) < 1e-9
+    # Before it settles the law acts on the sample's own error.
+    assert [out.error for _, out in answers[:29]] == [-e for e in errors[:29]]
+
+
 def test_schedule_settles_only_on_an_estimate_noisier_than_settle_min_sd():
     # The fused estimator's sd (about 0.02 deg) is below the default settle_min_sd of 0.1 deg:
     # such a loop never settles, and it releases at once when the estimate turns quiet.

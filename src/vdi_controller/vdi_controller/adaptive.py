@@ -31,9 +31,16 @@ Both controllers share one sampled-data scheme:
   gain), the law runs on the settled gains once the error has stayed within ``settle_band`` for
   ``settle_dwell``, and on alpha, k again at once when it leaves ``release_band`` (> settle_band;
   the hysteresis). It watches e through a complementary filter of time constant
-  ``settle_filter``: e_f <- p + (dt / settle_filter) (e - p), p = e_f + de/dt dt, with the law's
-  own de/dt (the gyro's quiet rate), so e_f has no lag and the closed form's 0.735 deg of white
-  noise a sample drops by sqrt(dt / (2 settle_filter)). Why: the steady variance of a fixed
+  ``settle_filter``: e_f <- p + g (e - p), p = e_f + de/dt dt, g = max(dt / settle_filter,
+  1 / n) for the n-th error since a restart (their mean until the memory is that long), with the
+  law's own de/dt (the gyro's quiet rate), so e_f has no lag and the closed form's 0.735 deg of
+  white noise a sample drops by sqrt(dt / (2 settle_filter)). While settled the law regulates
+  e_f instead of e (the settled loop's slow pole then averages the filtered angle): with the
+  closed form, tune's gains and settle_filter 1 s the steady RMS over 5-10 s drops from
+  0.056 deg to 0.041 deg (1200 runs on six plants: 1.4 % -> 0.4 % of them above 0.1 deg; 2 s
+  gives 0.036 deg, but a gyro scale error s leaves s times a transient's swing in e_f, which
+  decays with settle_filter). With exact readings e_f = e, so the law and its proof are
+  unchanged. Why: the steady variance of a fixed
   loop is at least sigma_theta^2 dt a / 2 for its slower pole a, and a fast settle needs a large
   a (vdi_analysis.tune); settled gains with a small alpha and a large k keep the fast pole and
   lower the slow one. Stability: V = 1/2 I_O r^2 + 1/2 e^2 + 1/2 Theta~' Gamma^-1 Theta~ does
@@ -211,6 +218,8 @@ class _AdaptiveController:
             return self._hold(math.nan, math.nan, 'non-finite input')
         if self.scheduled:
             self._schedule(t, *self._error(*values), self._error_variance(estimate))
+            if self._settled:   # the settled law regulates the filtered error
+                values = self._with_error(values, self._error_filtered)
         error, filtered, regressor, angle = self._law(*values)
         if self._fallen or abs(angle) > self.max_inclination:
             self._fallen = True
@@ -246,7 +255,10 @@ class _AdaptiveController:
             self._error_filtered = error
         else:
             predicted = self._error_filtered + error_rate * dt
-            gain = 1.0 if dt >= self.settle_filter else dt / self.settle_filter
+            # the mean of the errors so far until the filter's memory is that long
+            self._filter_samples += 1
+            gain = 1.0 if dt >= self.settle_filter else max(dt / self.settle_filter,
+                                                            1.0 / self._filter_samples)
             self._error_filtered = predicted + gain * (error - predicted)
         size = abs(self._error_filtered)
         # A quiet estimate gains nothing from the settled set (module docstring): never settle.
@@ -272,6 +284,7 @@ class _AdaptiveController:
         self._settled = False
         self._inside_since = None
         self._error_filtered = math.nan
+        self._filter_samples = 1
         self.active_alpha, self.active_k = self.alpha, self.k
 
     def _hold(self, error, filtered, message):
@@ -315,6 +328,12 @@ class TorqueController(_AdaptiveController):
     @staticmethod
     def _error_variance(estimate):
         return estimate.theta_variance
+
+    @staticmethod
+    def _with_error(values, error):
+        """Return the inputs with the angle whose error is `error` in place of theta."""
+        _, theta_dot, g_tilde = values
+        return -error, theta_dot, g_tilde
 
     def _law(self, theta, theta_dot, g_tilde):
         alpha = self.active_alpha
@@ -374,6 +393,12 @@ class AccelerationController(_AdaptiveController):
 
     def _error_variance(self, estimate):
         return self._regulated(estimate.theta_variance, estimate.beta_variance)
+
+    def _with_error(self, values, error):
+        """Return the inputs with the angle whose error is `error` as the regulated one."""
+        theta, omega, beta = values
+        return (-error, omega, beta) if self.acceleration_target == 'dea' else (
+            theta, omega, -error)
 
     def _law(self, theta, omega, beta):
         alpha = self.active_alpha

@@ -46,8 +46,8 @@ MODE_PARAMETERS = {
                      'and k at once', 0.0, math.pi / 2),
     'settle_dwell': ('s the filtered error must stay within settle_band', 0.0, 60.0),
     'settle_filter': ('s, time constant of the complementary filter (the rate predicts, the '
-                      'error corrects) the schedule watches the error through; 0: the raw '
-                      'error', 0.0, 10.0),
+                      'error corrects) the schedule watches the error through, and the settled '
+                      'law regulates; 0: the raw error', 0.0, 10.0),
     'settle_min_sd': ('rad: the loop settles only while the estimate reports at least this sd '
                       'of the watched angle (a quieter one gains nothing from the settled '
                       'gains); 0: always', 0.0, math.pi / 2),

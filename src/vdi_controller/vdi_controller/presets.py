@@ -15,7 +15,7 @@ import math
 # does not settle: the settled set would only pass more rate noise.
 NO_SCHEDULE = {
     'settled_alpha': 0.0, 'settled_k': 0.0, 'settle_band': 0.01, 'release_band': 0.02,
-    'settle_dwell': 0.3, 'settle_filter': 0.1, 'settle_min_sd': math.radians(0.1),
+    'settle_dwell': 0.3, 'settle_filter': 1.0, 'settle_min_sd': math.radians(0.1),
 }
 # The paper's laws as printed (signs corrected): its gains, no bounds, no limit. The pure
 # controllers default to these.
