@@ -9,8 +9,8 @@ project's bounds and limits to the same gains (test/test_parameter_sources.py ch
 import math
 
 # No settled gains (the paper's fixed gains), and the bands, dwell and filter a settled gain set
-# uses (adaptive module docstring): the filtered error's noise is 0.0029 rad (0.16 deg) on the
-# closed form at 100 Hz, so within 0.01 rad the loop has settled and beyond 0.02 rad (7
+# uses (adaptive module docstring): the filtered error's noise is 0.0009 rad (0.05 deg) on the
+# closed form at 100 Hz, so within 0.01 rad the loop has settled and beyond 0.02 rad (22
 # sigma) it is disturbed. An estimate quieter than 0.1 deg (the fused one, about 0.02 deg)
 # does not settle: the settled set would only pass more rate noise.
 NO_SCHEDULE = {
