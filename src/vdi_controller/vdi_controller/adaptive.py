@@ -40,9 +40,9 @@ Both controllers share one sampled-data scheme:
   0.056 deg to 0.041 deg (1200 runs on six plants: 1.4 % -> 0.4 % of them above 0.1 deg; 2 s
   gives 0.036 deg, but a gyro scale error s leaves s times a transient's swing in e_f, which
   decays with settle_filter). With exact readings e_f = e, so the law and its proof are
-  unchanged. Why: the steady variance of a fixed
-  loop is at least sigma_theta^2 dt a / 2 for its slower pole a, and a fast settle needs a large
-  a (vdi_analysis.tune); settled gains with a small alpha and a large k keep the fast pole and
+  unchanged; while settled the output's ``error`` is e_f. Why: the steady variance of a fixed loop
+  is at least sigma_theta^2 dt a / 2 for its slower pole a, and a fast settle needs a large a
+  (vdi_analysis.tune); settled gains with a small alpha and a large k keep the fast pole and
   lower the slow one. Stability: V = 1/2 I_O r^2 + 1/2 e^2 + 1/2 Theta~' Gamma^-1 Theta~ does
   not contain k, and V-dot <= -(k - 1/2) r^2 - (alpha - 1/2) e^2 holds for either gain set
   (both > 1/2), so a switch of k leaves V continuous and non-increasing. alpha is in

@@ -223,6 +223,8 @@ class FusedEstimator:
         # writes the others
         self._row_templates = {(a, b): _row_template(self._size, a, b) for a in (False, True)
                                for b in (False, True)}
+        # the terms the IMM mixes: both models' covariances and the spread of their means
+        self._mixing_terms = np.empty((3, self._size, self._size))
         self.reset()
 
     @property
@@ -401,7 +403,6 @@ class FusedEstimator:
         p[THETA, THETA] = max(var_theta, gain * gain * var_omega_dot)
         self._x = np.array([x, x])
         self._p = np.array([p, p])
-        self._mixing_terms = np.empty((3, n, n))
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
         self._jumps = 0
