@@ -1,5 +1,6 @@
 """Fused estimator against independent kinematics (vdi_sim.sensors) and numpy noise."""
 
+import copy
 import math
 
 import numpy as np
@@ -301,6 +302,21 @@ def test_invalid_on_nan_then_recovers():
     assert after[0].theta_variance > 10.0 * out[bad - 1].theta_variance
 
 
+def test_a_copy_goes_on_as_the_original_would():
+    beta, omega, omega_dot = sway(6.0)
+    t, front, rear, gyro, _ = simulate(beta, omega, omega_dot, seed=12)
+    uninterrupted = run(FusedEstimator(GEOMETRY, G), t, front, rear, gyro)
+    est = FusedEstimator(GEOMETRY, G)
+    half = t.size // 2
+    run(est, t[:half], front[:half], rear[:half], gyro[:half])
+    copied = copy.deepcopy(est)
+    # the copy first: were its state shared with the original's, the original would differ
+    for estimator in (copied, est):
+        out = run(estimator, t[half:], front[half:], rear[half:], gyro[half:])
+        for name in ('theta', 'theta_variance', 'g_tilde'):
+            np.testing.assert_array_equal(out[name], uninterrupted[name][half:])
+
+
 @pytest.mark.parametrize('corruption', ['omega_dot', 'covariance'])
 def test_restarts_when_the_filter_diverges(corruption):
     n = int(10 * RATE)
@@ -310,9 +326,9 @@ def test_restarts_when_the_filter_diverges(corruption):
     half = n // 2
     run(est, t[:half], front[:half], rear[:half], gyro[:half])
     if corruption == 'omega_dot':
-        est._x[:, 2] += 5.0      # ω̇ of both models off by 5 rad/s^2, their covariance confident
+        est._work.x[:, 2] += 5.0   # ω̇ of both models off by 5 rad/s^2, their covariance confident
     else:
-        est._p[:, 0, 0] = np.nan
+        est._work.p[:, 0, 0] = np.nan
     out = run(est, t[half:], front[half:], rear[half:], gyro[half:])
     error = np.abs(degrees(out['theta'] - theta[half:]))
     assert np.all(error < 3.0)                                # back on the closed form at once

@@ -91,30 +91,27 @@ _FILTERED = ESTIMATE_FIELDS[ESTIMATE_FIELDS.index('theta'):]
 _KEEP_JUMP = np.array([1.0, 0, 0, 0, 0, 0, 1, 0, 0])
 
 
-def _consider_masks(size, jump):
+def _jump_masks(size):
     """
-    Return the masks (2, n) of the state and (2, n, n) of the covariance updates of both models.
+    Return the masks (n,) of the state and (n, n) of the covariance updates at a jump.
 
     Consider (Schmidt) states keep their means while their covariance stays consistent:
     P -= s k kᵀ - s k_c k_cᵀ with k_c the gain of the consider states, i.e. the entries of two
-    consider states keep their values. They are b_g in the moving model, and every state but θ
-    and g̃ at a jump.
+    consider states keep their values. At a jump they are every state but θ and g̃.
     """
-    keep = np.ones((2, size))
-    if jump:
-        keep[:] = _KEEP_JUMP[:size]
-    else:
-        keep[1, GYRO_BIAS] = 0.0
+    keep = _KEEP_JUMP[:size]
     held = 1.0 - keep
-    return keep, 1.0 - held[:, :, None] * held[:, None, :]
+    return keep, 1.0 - held[:, None] * held[None, :]
 
 
-# _CONSIDER[size][jump]: the masks of _consider_masks
-_CONSIDER = {size: (_consider_masks(size, False), _consider_masks(size, True))
-             for size in (7, 8, 9)}
+# _JUMP_MASKS[size]: the masks of _jump_masks
+_JUMP_MASKS = {size: _jump_masks(size) for size in (7, 8, 9)}
 # Model probabilities (steady, moving) after a DEA jump: the DEA is taken as steady (a square
 # wave steps between steady levels).
 _AFTER_JUMP = (0.99, 0.01)
+# P is made symmetric again every so many samples (and after a jump, where it is inflated and
+# collapses): in between its asymmetry grows by rounding only (cheaper than every sample).
+_SYMMETRIZE_EVERY = 8
 # Variance of an absent measurement row (h = 0, ν = 0): it then adds nothing to the update or the
 # likelihood.
 _ABSENT_VARIANCE = 1.0
@@ -136,6 +133,47 @@ _EVERY_ROW = (True, True, True, True)
 # lists their values.
 _ZETA2_ENTRIES = (np.repeat([0, 1], 6), np.tile([2, 2, 2, 3, 3, 3], 2),
                   np.tile([THETA, OMEGA_DOT, G_TILDE, THETA, OMEGA, G_TILDE], 2))
+
+
+class _Workspace:
+    """
+    The arrays a filter cycle writes in place, and their views, made once per estimator.
+
+    With matrices this small, making an array or a view costs as much as the arithmetic on it.
+    """
+
+    def __init__(self, n):
+        # the terms the IMM mixes: both models, as [P; xᵀ], and the spread of their means (its
+        # x row 0); P and x are views
+        self.terms = np.zeros((3, n + 1, n))
+        self.terms_flat = self.terms.reshape(3, (n + 1) * n)
+        self.models = self.terms[:2]
+        self.p, self.x = self.models[:, :n], self.models[:, n]
+        self.x_steady, self.x_moving = self.x
+        self.spread = self.terms[2, :n]
+        self.dx = np.empty(n)
+        self.dx_column = self.dx[:, None]
+        self.weights = np.empty((2, 3))
+        self.weights_flat = self.weights.reshape(6)
+        self.mixed = np.empty((2, n + 1, n))
+        self.mixed_flat = self.mixed.reshape(2, (n + 1) * n)
+        self.left = np.empty((2, n + 1, n))
+        # H P, its transpose P Hᵀ, S, [S⁻¹ | S⁻¹ν], P Hᵀ [S⁻¹ | S⁻¹ν] = [K | K ν], K H P
+        self.hp = np.empty((2, 4, n))
+        self.ph = self.hp.transpose(0, 2, 1)
+        self.innovation_covariance = np.empty((2, 4, 4))
+        self.solved = np.empty((2, 4, 5))
+        self.solved_flat = self.solved.reshape(40)
+        self.gain = np.empty((2, n, 5))
+        self.kalman_gain, self.step = self.gain[:, :, :4], self.gain[:, :, 4]
+        self.reduction = np.empty((2, n, n))
+        self.zeta2_entries = np.ravel_multi_index(_ZETA2_ENTRIES, (2, 4, n))
+
+    def __deepcopy__(self, memo):
+        """Return a workspace of its own holding these models (a copied view is detached)."""
+        copy = _Workspace(self.p.shape[2])
+        copy.models[:] = self.models
+        return copy
 
 
 @dataclass(frozen=True)
@@ -223,8 +261,7 @@ class FusedEstimator:
         # writes the others
         self._row_templates = {(a, b): _row_template(self._size, a, b) for a in (False, True)
                                for b in (False, True)}
-        # the terms the IMM mixes: both models' covariances and the spread of their means
-        self._mixing_terms = np.empty((3, self._size, self._size))
+        self._work = _Workspace(self._size)
         self.reset()
 
     @property
@@ -245,19 +282,19 @@ class FusedEstimator:
     @property
     def steady_probability(self):
         """Probability of the steady-DEA model after the last sample (NaN before the first)."""
-        return self._mu[0] if self._x is not None else math.nan
+        return self._mu[0] if self._filtering else math.nan
 
     def set_gyro_bias(self, bias):
         """Set the gyro bias b_g (rad/s) and restart the filter from it at the next sample."""
         self._closed.set_gyro_bias(bias)
         self._bias = self._closed.gyro_bias
         self._bias_variance = self._tuning.bias_sd ** 2
-        self._x = None
+        self._filtering = False
 
     def set_accel_bias(self, front_bias, rear_bias):
         """Set the accelerometer biases [x, y, z] (m/s²); the filter restarts at the next one."""
         self._closed.set_accel_bias(front_bias, rear_bias)
-        self._x = None
+        self._filtering = False
 
     def reset(self):
         """Forget the history, the learned gyro bias included (back to gyro_bias)."""
@@ -267,7 +304,7 @@ class FusedEstimator:
         self._gains = (0.0, 0.0)
         self._gain_variances = (self._tuning.effort_gain_sd ** 2, self._tuning.dea_gain_sd ** 2)
         self._effort = None
-        self._x = None
+        self._filtering = False
         self._t = math.nan
 
     def update(self, t, front, rear, gyro_rate, accel_variance, gyro_variance, gyro_valid=True,
@@ -283,7 +320,7 @@ class FusedEstimator:
                                             gyro_variance, gyro_valid, applied_effort)
         status, message, theta, _, _, g_tilde, _, beta, var_theta, _, var_g, var_beta = closed
         if status == STATUS_INVALID:
-            self._x = None
+            self._filtering = False
             self._effort_step(applied_effort)
             return Estimate(*closed)
         (bxf, _, bzf), (bxr, _, bzr) = self._closed.accel_bias
@@ -331,7 +368,7 @@ class FusedEstimator:
         for k, row in enumerate(zip(*columns)):
             effort_step = self._effort_step(efforts[k])
             if invalid[k]:
-                self._x = None
+                self._filtering = False
                 continue
             gyro = (row[1], max(row[2], _MIN_VARIANCE)) if valid[k] else None
             fields = self._step(row[0], gyro, effort_step, *row[3:])
@@ -354,7 +391,7 @@ class FusedEstimator:
         tun = self._tuning
         dt = t - self._t
         self._t = t
-        if self._x is not None and 0.0 < dt <= tun.max_gap and self._filter(
+        if self._filtering and 0.0 < dt <= tun.max_gap and self._filter(
                 dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
                 var_cosine):
             out = self._combine()
@@ -401,36 +438,44 @@ class FusedEstimator:
         gain = math.cos(theta) / g_tilde * self._distance
         p[THETA, OMEGA_DOT] = p[OMEGA_DOT, THETA] = gain * var_omega_dot
         p[THETA, THETA] = max(var_theta, gain * gain * var_omega_dot)
-        self._x = np.array([x, x])
-        self._p = np.array([p, p])
+        work = self._work
+        work.p[:] = p
+        work.x[:] = x
+        self._filtering = True
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
-        self._jumps = 0
+        self._jumps = self._samples = 0
         self._in_jump = self._released = False
         self._jump_until = -math.inf
 
     def _transition(self, dt, effort_step):
-        """Return the stacked F, Fᵀ, Q of [steady, moving] for this time step."""
+        """
+        Return the stacked G, Fᵀ, Q of [steady, moving] for this time step.
+
+        The predicted [P; xᵀ] is G [P; xᵀ] Fᵀ + Q: G = [[F, 0], [0, 1]], Q is (2, n + 1, n).
+        """
         n = self._size
         # Stamps jitter: F is rebuilt unless dt repeats to 1e-9, Q unless to 1 %.
         if not abs(dt - self._transition_dt) <= 1e-9 * dt:
             self._build_transition(dt)
-        f, f_t = self._f, self._f_t
+        g, f_t = self._g, self._f_t
         if effort_step != 0.0:
             # The effort steps at the start of the interval: ω̇ by RATE_GAIN times the step,
             # integrated into ω and θ over dt; in acceleration mode the DEA (so θ) steps with it
             # by DEA_GAIN.
-            f = f.copy()
+            f = self._f.copy()
             f[:, THETA, RATE_GAIN] = 0.5 * dt * dt * effort_step
             f[:, OMEGA, RATE_GAIN] = dt * effort_step
             f[:, OMEGA_DOT, RATE_GAIN] = effort_step
             if n > DEA_GAIN:
                 f[:, THETA, DEA_GAIN] = effort_step
+            g = g.copy()
+            g[:, :n, :n] = f
             f_t = f.transpose(0, 2, 1)
-        return f, f_t, self._noise
+        return g, f_t, self._noise
 
     def _build_transition(self, dt):
-        """Build self._f, its transpose self._f_t (without effort), self._noise for this dt."""
+        """Build self._f, self._g, self._f_t (without effort) and self._noise for this dt."""
         tun = self._tuning
         n = self._size
         self._transition_dt = dt
@@ -445,8 +490,11 @@ class FusedEstimator:
         f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
         self._f_t = f.transpose(0, 2, 1).copy()
+        self._g = np.zeros((2, n + 1, n + 1))
+        self._g[:, :n, :n] = f
+        self._g[:, n, n] = 1.0
         if not abs(dt - self._noise_dt) <= 0.01 * dt:
-            q = np.zeros((2, n, n))
+            q = np.zeros((2, n + 1, n))
             q[:, :4, :4] = _chain_noise(dt, tun.snap_density)
             q[:, GYRO_BIAS, GYRO_BIAS] = tun.bias_walk * dt
             q[:, G_TILDE, G_TILDE] = tun.g_tilde_walk * dt
@@ -464,11 +512,12 @@ class FusedEstimator:
         """
         One IMM cycle: mix, predict, update both models, detect jumps, reweight.
 
-        Returns False (and leaves the models) if an innovation covariance is not positive
-        definite: the filter has failed and restarts.
+        Returns False if an innovation covariance is not positive definite: the filter has
+        failed and restarts.
         """
         tun = self._tuning
-        x, p = self._x, self._p
+        work = self._work
+        x, p = work.x, work.p
         mu_steady, mu_moving = self._mu
         to_moving = 1.0 - math.exp(-tun.to_moving_rate * dt)
         to_steady = 1.0 - math.exp(-tun.to_steady_rate * dt)
@@ -478,17 +527,15 @@ class FusedEstimator:
         # w[j, i]: weight of model i in the mixed start of model j; w[j, 2] that of the spread
         # of the means (the mixed covariance: mean of the covariances plus that spread)
         w00, w01, w10, w11 = stay / prior[0], leave / prior[0], enter / prior[1], keep / prior[1]
-        w = np.array(((w00, w01, w00 * w01), (w10, w11, w10 * w11)))
-        dx = x[0] - x[1]
-        terms = self._mixing_terms
-        terms[:2] = p
-        np.multiply.outer(dx, dx, out=terms[2])
-        n = self._size
-        p = (w @ terms.reshape(3, n * n)).reshape(2, n, n)
-        x = w[:, :2] @ x
-        f, f_t, q = self._transition(dt, effort_step)
-        x = (f @ x[:, :, None])[:, :, 0]
-        p = f @ p @ f_t + q
+        work.weights_flat[:] = (w00, w01, w00 * w01, w10, w11, w10 * w11)
+        np.subtract(work.x_steady, work.x_moving, out=work.dx)
+        np.multiply(work.dx_column, work.dx, out=work.spread)
+        np.matmul(work.weights, work.terms_flat, out=work.mixed_flat)
+        g, f_t, q = self._transition(dt, effort_step)
+        # [P; xᵀ] predicted: [F P Fᵀ + Q; xᵀ Fᵀ]
+        np.matmul(g, work.mixed, out=work.left)
+        np.matmul(work.left, f_t, out=work.models)
+        work.models += q
         if effort_step != 0.0 and tun.effort_gain_spread > 0.0:
             # The gains are not constants of the plant (in acceleration mode they change with β
             # and φ, and the DEA is atan of a force-linear a_h): a step's effect is uncertain in
@@ -513,15 +560,16 @@ class FusedEstimator:
         if not jump:
             self._released = False
             if curvature * curvature <= var_cosine:
-                _correct(x, p, hp, ph, solved, False)
+                self._correct(x, p, hp, ph, solved, False)
             elif not (self._update(x, p, rows[:2] + (False, False), z, variances, False)
                       and self._update(x, p, (False, False, True, True), z, variances, False)):
                 # l ω² far from linear over the ω innovation: the ζ2 rows follow the rates'
                 return False
         elif not self._jump_update(x, p, dt, rows, z, variances):
             return False
-        self._x = x
-        self._p = 0.5 * (p + p.transpose(0, 2, 1))
+        self._samples += 1
+        if jump or self._samples % _SYMMETRIZE_EVERY == 0:
+            p[...] = 0.5 * (p + p.transpose(0, 2, 1))
         if jump:
             self._mu = _AFTER_JUMP
             return True
@@ -570,8 +618,8 @@ class FusedEstimator:
         The last element tells whether both models are sound: finite variances and g̃ > 0.
         """
         mu0, mu1 = self._mu
-        x0, x1 = self._x.tolist()
-        p0, p1 = self._p.diagonal(0, 1, 2).tolist()
+        x0, x1 = self._work.x.tolist()
+        p0, p1 = self._work.p.diagonal(0, 1, 2).tolist()
         # each variance: the mean of the models' plus the spread of their means
         spread = mu0 * mu1
         d_theta, d_omega, d_g, d_bias = (x0[i] - x1[i] for i in (THETA, OMEGA, G_TILDE, GYRO_BIAS))
@@ -616,15 +664,17 @@ class FusedEstimator:
                        [value if present else 0.0 for value, present in zip(nu, rows)])
         # the constant entries of H are those of its template; the others are all set here
         h = self._row_templates[rows[:2]]
-        h[_ZETA2_ENTRIES] = entries
-        hp = h @ p
-        ph = hp.transpose(0, 2, 1)
+        work = self._work
+        h.put(work.zeta2_entries, entries)
+        hp, ph = work.hp, work.ph
+        np.matmul(h, p, out=hp)
         r0, r1, r2, r3 = variances if every_row else (
             value if present else _ABSENT_VARIANCE for value, present in zip(variances, rows))
         solved, misfit, sine_nis = [], [], []
         # l ν_ω²: the second-order term of ζ2z over the ω innovation, largest of both models
         curvature = lever * max(nus[0][0] ** 2, nus[1][0] ** 2)
-        for s, (n0, n1, n2, n3) in zip((h @ ph).tolist(), nus):
+        s_models = np.matmul(h, ph, out=work.innovation_covariance).tolist()
+        for s, (n0, n1, n2, n3) in zip(s_models, nus):
             # S in 2x2 blocks: A of the rates' rows, B their coupling to the ζ2 rows, D
             (s00, s01, s02, s03), (_, s11, s12, s13), (_, _, s22, s23), (_, _, _, s33) = s
             s00, s11, s22, s33 = s00 + r0, s11 + r1, s22 + r2, s33 + r3
@@ -657,24 +707,34 @@ class FusedEstimator:
             misfit.append(n0 * y0 + n1 * y1 + n2 * y2 + n3 * y3 + math.log(det_a)
                           + math.log(det_c))
             sine_nis.append(m2 * m2 / c00)
-        return hp, ph, np.array(solved).reshape(2, 4, 5), misfit, sine_nis, curvature
+        work.solved_flat[:] = solved
+        return hp, ph, work.solved, misfit, sine_nis, curvature
 
     def _update(self, x, p, rows, z, variances, jump):
         """Apply these rows (see _solve) to both models in place; False if S is not definite."""
         joint = self._solve(x, p, rows, z, variances)
         if joint is not None:
-            _correct(x, p, *joint[:3], jump)
+            self._correct(x, p, *joint[:3], jump)
         return joint is not None
 
+    def _correct(self, x, p, hp, ph, solved, jump):
+        """
+        Apply a joint update to both models in place: K = P Hᵀ S⁻¹, x += K ν, P -= K H P.
 
-def _correct(x, p, hp, ph, solved, jump):
-    """
-    Apply a joint update to both models in place: K = P Hᵀ S⁻¹, x += K ν, P -= K H P.
-
-    hp = H P (2, m, n), ph = P Hᵀ, solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1); the consider states
-    (see _consider_masks) are those of a jump or not.
-    """
-    gain = ph @ solved
-    keep, mask = _CONSIDER[ph.shape[1]][jump]
-    x += gain[:, :, -1] * keep
-    p -= gain[:, :, :-1] @ hp * mask
+        hp = H P (2, m, n), ph = P Hᵀ, solved = [S⁻¹ | S⁻¹ν] (2, m, m + 1). Consider (Schmidt)
+        states keep their means and the covariance entries among them: b_g in the moving model,
+        every state but θ and g̃ at a jump (see _jump_masks).
+        """
+        if jump:
+            gain = ph @ solved
+            keep, mask = _JUMP_MASKS[ph.shape[1]]
+            x += gain[:, :, -1] * keep
+            p -= gain[:, :, :-1] @ hp * mask
+            return
+        work = self._work
+        np.matmul(ph, solved, out=work.gain)
+        # one consider entry: restored, cheaper than masking the whole update
+        bias, bias_variance = x[1, GYRO_BIAS], p[1, GYRO_BIAS, GYRO_BIAS]
+        x += work.step
+        p -= np.matmul(work.kalman_gain, hp, out=work.reduction)
+        x[1, GYRO_BIAS], p[1, GYRO_BIAS, GYRO_BIAS] = bias, bias_variance
