@@ -12,8 +12,10 @@ MS = 1_000_000   # ns
 def test_the_newest_command_stamped_before_the_sample_is_held():
     history = EffortHistory('torque')
     assert history.held_before(10 * MS) == 0.0   # the plant idles before the first command
+    assert not history.commanded
     for k, effort in enumerate((5.0, -3.0, 7.0)):
         assert history.offer(MODE_TORQUE, effort, 10 * k * MS) == ''
+    assert history.commanded
     # A sample at 20 ms was answered by the command stamped 20 ms: held after it, not before.
     assert history.held_before(20 * MS) == -3.0
     assert history.held_before(20 * MS + 1) == 7.0
@@ -38,6 +40,8 @@ def test_bad_commands_are_rejected_and_change_nothing(mode, effort, reason):
     history.offer(MODE_TORQUE, 4.0, 0)
     assert history.offer(mode, effort, 10 * MS) == reason
     assert history.held_before(20 * MS) == 4.0 and not history.answered(10 * MS)
+    history.reset()
+    assert history.offer(mode, effort, 10 * MS) == reason and not history.commanded
 
 
 def test_reset_forgets_every_command():

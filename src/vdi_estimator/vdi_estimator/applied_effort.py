@@ -9,6 +9,8 @@ zero until then, and so does the pure harness). `EffortHistory` keeps the recent
 actuation and answers that question; `answered` tells whether the command answering a given
 sample has come, which is what a node waits for to give a lockstep loop's estimator the same
 efforts as the pure harness, whatever the order in which the effort and the next sample arrive.
+With no command yet and no controller to send one, the effort is unknown rather than zero: the
+node then passes none, and the fused estimator treats the steps it cannot be told of as noise.
 """
 
 from collections import deque
@@ -52,6 +54,11 @@ class EffortHistory:
             if stamp < stamp_ns:
                 return effort
         return 0.0
+
+    @property
+    def commanded(self):
+        """Return True once a command has been taken (since the last reset)."""
+        return bool(self._commands)
 
     def answered(self, stamp_ns):
         """Return True once a command stamped at or after stamp_ns has been taken."""

@@ -35,7 +35,8 @@ synchronizer and the estimator start afresh.
 Effort: the commands on `effort` (vdi_msgs/EffortCommand, the controller's output, reliable,
 depth `queue_depth`) of the configured `actuation` are kept (`applied_effort.EffortHistory`);
 each set is estimated with the newest one stamped before it, the effort the plant held over the
-interval (the fused estimator models its steps; in acceleration mode β is told the force).
+interval (the fused estimator models its steps; in acceleration mode β is told the force), zero
+before the first while the effort has a publisher, unknown (none is passed) while it has none.
 Commands of another mode or not finite are rejected, counted and warned about. With
 `effort_wait` > 0 (lockstep loops, replays) and while the effort has a publisher, a set waits up
 to that long for the command answering the previous set, so that the estimate never depends on
@@ -397,12 +398,19 @@ class EstimatorNode(Node):
                 and not self._efforts.answered(self._previous_stamp_ns)
                 and self._effort_subscription.get_publisher_count() > 0)
 
+    def _held_effort(self, stamp_ns):
+        """Return the effort held before the set stamped stamp_ns; None while nobody commands."""
+        if self._efforts is None or not (self._efforts.commanded
+                                         or self._effort_subscription.get_publisher_count()):
+            return None
+        return self._efforts.held_before(stamp_ns)
+
     # Output ---------------------------------------------------------------------------------
 
     def _publish(self, sample_set):
         sec, nanosec = sample_set.front[0]
         stamp_ns = sec * NANOSECONDS + nanosec
-        effort = None if self._efforts is None else self._efforts.held_before(stamp_ns)
+        effort = self._held_effort(stamp_ns)
         self._previous_stamp_ns = stamp_ns
         estimate = self._check_mounting(sample_set,
                                         estimate_set(self._estimator, sample_set, effort))
