@@ -317,6 +317,20 @@ def test_fused_torque_loop_is_as_quiet_as_open_loop(theta0):
         assert result.settle_time <= exact.settle_time + 0.1
 
 
+@pytest.mark.parametrize('theta0', [5.0, 10.0])
+def test_fused_torque_loop_not_told_the_effort_never_worse_than_closed_form(theta0):
+    # An estimator run without the effort topic: the controller's ω̇ steps are unknown to it.
+    for seed in HELD_OUT_SEEDS:
+        runs = [run_closed_loop(preset_torque(theta0, mode, seed=seed, estimator=estimator))
+                for mode, estimator in (('closed_form', {}), ('fused', {'actuation': None}))]
+        assert not any(result.fell for result in runs)
+        late = runs[0].t >= 5.0
+        errors = [degrees_rms(r.estimate['theta'][late] - r.truth['theta'][late]) for r in runs]
+        angles = [degrees_rms(r.truth['theta'][late]) for r in runs]
+        assert errors[1] <= errors[0] and angles[1] <= angles[0]
+        assert math.isfinite(runs[1].settle_time)
+
+
 def last_two_seconds(result):
     late = result.t >= result.t[-1] - 2.0
     angle = result.regulated[late]

@@ -40,7 +40,11 @@ part of the model instead of a surprise: ω̇ steps by G_ω Δu (G_ω = 1/I_O in
 −r_C cos β / A in acceleration mode) and, in acceleration mode, θ steps by G_θ Δu, since the base
 acceleration and so the DEA follow the force at once. G_ω and G_θ are states (random walks, learned
 from the responses to the effort; no plant parameter is needed). Without the effort (None, or no
-actuation) Δu = 0 and the filter is the one described above.
+actuation) Δu = 0, and ω̇ steps nobody tells of (a controller's, every sample) are process noise
+instead: white steps of ω̇ whose variance is the excess of the running mean of −ζ1z/d's second
+difference² over `step_noise_ratio` times its noise's (see _match_step_noise). On a smooth motion
+it is 0 and the filter is the one described above. In acceleration mode the untold steps also
+move the DEA, which this does not model: the fused estimator needs the effort there.
 
 Validity, statuses and messages are the closed form's: every sample also runs through a
 ClosedFormEstimator with the same parameters. An INVALID sample is returned as the closed form
@@ -112,6 +116,9 @@ _AFTER_JUMP = (0.99, 0.01)
 # P is made symmetric again every so many samples (and after a jump, where it is inflated and
 # collapses): in between its asymmetry grows by rounding only (cheaper than every sample).
 _SYMMETRIZE_EVERY = 8
+# A second difference² of −ζ1z/d counts in the step noise up to this many times its noise
+# variance (5 sd): the edges of a fast DEA move it far more, for a few samples only.
+_STEP_CLIP = 25.0
 # Variance of an absent measurement row (h = 0, ν = 0): it then adds nothing to the update or the
 # likelihood.
 _ABSENT_VARIANCE = 1.0
@@ -204,6 +211,8 @@ class FusedTuning:
     dea_gain_sd: float = 0.02         # θ step per effort step (acceleration mode), prior sd
     dea_gain_walk: float = 1e-4       # its random walk, per s
     effort_gain_spread: float = 0.1   # relative sd of an effort step's effect (gain nonlinearity)
+    step_noise_time: float = 1.0      # s, memory of the spread of −ζ1z/d's second differences
+    step_noise_ratio: float = 1.5     # that spread over the noise's above which it is ω̇ steps
 
 
 def _measurements(baseline, fxf, fzf, fxr, fzr, vxf, vzf, vxr, vzr):
@@ -304,6 +313,11 @@ class FusedEstimator:
         self._gains = (0.0, 0.0)
         self._gain_variances = (self._tuning.effort_gain_sd ** 2, self._tuning.dea_gain_sd ** 2)
         self._effort = None
+        # the last two −ζ1z/d, the running means of its second difference² and of that
+        # difference's noise variance, and the ω̇ step noise from them (see _match_step_noise)
+        self._omega_dots = ()
+        self._step_fit = (0.0, 0.0)
+        self._step_noise = 0.0
         self._filtering = False
         self._t = math.nan
 
@@ -445,6 +459,7 @@ class FusedEstimator:
         rates = tun.to_moving_rate + tun.to_steady_rate
         self._mu = (tun.to_steady_rate / rates, tun.to_moving_rate / rates)
         self._jumps = self._samples = 0
+        self._omega_dots = ()
         self._in_jump = self._released = False
         self._jump_until = -math.inf
 
@@ -490,6 +505,10 @@ class FusedEstimator:
         f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
         self._f_t = f.transpose(0, 2, 1).copy()
+        # an ω̇ step at the start of the interval, integrated into ω and θ (see _filter)
+        step = np.array((0.5 * dt * dt, dt, 1.0, 0.0))
+        self._step_shape = np.multiply.outer(step, step)
+        self._step_keep = math.exp(-dt / tun.step_noise_time)
         self._g = np.zeros((2, n + 1, n + 1))
         self._g[:, :n, :n] = f
         self._g[:, n, n] = 1.0
@@ -544,6 +563,12 @@ class FusedEstimator:
             for state, target in pairs[:self._size - RATE_GAIN]:
                 spread = tun.effort_gain_spread * effort_step * x[:, state]
                 p[:, target, target] += spread * spread
+        untold = self._effort is None
+        step_noise = self._step_noise
+        if untold and step_noise > 0.0:
+            # ω̇ steps the model does not know of (an effort it is not told): white, each
+            # integrated over the interval into ω and θ
+            p[:, :4, :4] += step_noise * self._step_shape
         rows = (gyro is not None, True, True, True)
         z = (gyro[0] if gyro is not None else 0.0, omega_dot, sine, cosine)
         variances = (gyro[1] if gyro is not None else _ABSENT_VARIANCE, var_omega_dot, var_sine,
@@ -557,6 +582,8 @@ class FusedEstimator:
         if self._jumps >= 2:
             self._jump_until = self._t + tun.jump_hold
         jump = self._in_jump = outlier or self._t <= self._jump_until
+        if untold:
+            self._match_step_noise(omega_dot, var_omega_dot)
         if not jump:
             self._released = False
             if curvature * curvature <= var_cosine:
@@ -580,6 +607,30 @@ class FusedEstimator:
         moving = max(prior[1] * math.exp(moving - top), tun.probability_floor)
         self._mu = (steady / (steady + moving), moving / (steady + moving))
         return True
+
+    def _match_step_noise(self, omega_dot, variance):
+        """
+        Set the variance of the ω̇ steps the model is not told of from −ζ1z/d's second differences.
+
+        −ζ1z/d measures ω̇ whatever the base and the filter do (the base acceleration cancels in
+        ζ1). Its second difference is 6 times its noise variance on a smooth motion; a white
+        step δ of ω̇ adds 2 var δ, as in a closed loop whose effort the filter is not told. Half
+        the excess of their running mean over `step_noise_ratio` times the noise's is var δ.
+        """
+        history = self._omega_dots
+        self._omega_dots = (history[-1], omega_dot) if history else (omega_dot,)
+        if len(history) < 2:
+            return
+        second = omega_dot - 2.0 * history[1] + history[0]
+        noise = 6.0 * variance
+        keep = self._step_keep
+        mean_second2, mean_noise = self._step_fit
+        clipped = min(second * second, _STEP_CLIP * noise)
+        mean_second2 = keep * mean_second2 + (1.0 - keep) * clipped
+        mean_noise = keep * mean_noise + (1.0 - keep) * noise
+        self._step_fit = (mean_second2, mean_noise)
+        excess = mean_second2 - self._tuning.step_noise_ratio * mean_noise
+        self._step_noise = max(0.0, 0.5 * excess)
 
     def _jump_update(self, x, p, dt, rows, z, variances):
         """
