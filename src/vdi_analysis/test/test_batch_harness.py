@@ -146,5 +146,7 @@ def test_torque_batch_has_no_beta_and_refuses_mixed_batches():
         run_batch([scenario, replace(scenario, duration=1.0)])
     with pytest.raises(ValueError, match='closed form'):
         run_batch([replace(scenario, estimator_mode='fused')])
+    with pytest.raises(ValueError, match='tells every estimator the effort'):
+        run_batch([replace(scenario, estimator_told_effort=False)])
     with pytest.raises(ValueError, match='without traces'):
         run_batch([scenario], traces=False).result(0)

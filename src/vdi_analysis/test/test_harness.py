@@ -319,16 +319,19 @@ def test_fused_torque_loop_is_as_quiet_as_open_loop(theta0):
 
 @pytest.mark.parametrize('theta0', [5.0, 10.0])
 def test_fused_torque_loop_not_told_the_effort_never_worse_than_closed_form(theta0):
-    # An estimator run without the effort topic: the controller's ω̇ steps are unknown to it.
+    # An estimator no controller sends the effort to: the controller's ω̇ steps, every sample,
+    # are unknown to it (also without an actuation at all).
     for seed in HELD_OUT_SEEDS:
-        runs = [run_closed_loop(preset_torque(theta0, mode, seed=seed, estimator=estimator))
-                for mode, estimator in (('closed_form', {}), ('fused', {'actuation': None}))]
+        runs = [run_closed_loop(preset_torque(theta0, 'closed_form', seed=seed))] + [
+            run_closed_loop(preset_torque(theta0, 'fused', seed=seed, **untold))
+            for untold in ({'estimator_told_effort': False}, {'estimator': {'actuation': None}})]
         assert not any(result.fell for result in runs)
         late = runs[0].t >= 5.0
         errors = [degrees_rms(r.estimate['theta'][late] - r.truth['theta'][late]) for r in runs]
         angles = [degrees_rms(r.truth['theta'][late]) for r in runs]
-        assert errors[1] <= errors[0] and angles[1] <= angles[0]
-        assert math.isfinite(runs[1].settle_time)
+        for fused in (1, 2):
+            assert errors[fused] <= errors[0] and angles[fused] <= angles[0]
+            assert math.isfinite(runs[fused].settle_time)
 
 
 def last_two_seconds(result):
@@ -358,6 +361,22 @@ def test_fused_acceleration_loop_never_worse_than_closed_form(target, beta0):
             errors = [np.sqrt(np.mean((r.estimate[name] - r.truth[name])[late] ** 2))
                       for r in runs]
             assert errors[1] <= errors[0]
+
+
+@pytest.mark.parametrize('target, beta0', [('dea', 30.0), ('upright', 10.0)])
+def test_fused_acceleration_loop_not_told_the_effort_never_worse_than_closed_form(target, beta0):
+    for seed in HELD_OUT_SEEDS[:2]:
+        runs = [run_closed_loop(Scenario(
+            mode='acceleration', initial_beta=math.radians(beta0), plant=PLANT, seed=seed,
+            estimator_mode=mode, estimator_told_effort=False,
+            controller={**ACCELERATION_PRESETS, 'acceleration_target': target}))
+            for mode in ('closed_form', 'fused')]
+        assert not any(result.fell for result in runs)
+        late = runs[0].t >= 2.0
+        errors = [degrees_rms(r.estimate['theta'][late] - r.truth['theta'][late]) for r in runs]
+        assert errors[1] <= errors[0]
+        (cf_rms, cf_max), (rms, peak) = map(last_two_seconds, runs)
+        assert rms <= cf_rms and peak <= cf_max
 
 
 # Issue 11's acceptance: per seed, the fused loop's regulated angle (RMS and max over the last

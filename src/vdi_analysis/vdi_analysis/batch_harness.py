@@ -138,6 +138,8 @@ def _check_shared(scenarios):
     modes = {s.estimator_mode for s in scenarios}
     if modes != {'closed_form'}:
         raise ValueError(f'the batch harness runs the closed form only, got {sorted(modes)}')
+    if not all(s.estimator_told_effort for s in scenarios):
+        raise ValueError('the batch harness tells every estimator the effort')
 
 
 def _concatenate(scenarios, parts, traces):

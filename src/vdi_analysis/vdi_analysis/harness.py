@@ -38,7 +38,9 @@ class Scenario:
     base_profile: callable t -> (a_h, a_z) (vdi_sim.profiles.make_profile), None for a base at
     rest. controller: keyword arguments of make_controller (ROS parameter names, e.g. alpha,
     effort_limit, acceleration_target). estimator: keyword arguments of the estimator (geometry
-    and gravity default to the scenario's). settle_band: half-width of the band for
+    and gravity default to the scenario's). estimator_told_effort: whether the estimator gets
+    the effort held before each sample, as the node does from the effort topic (False: as a node
+    that no controller sends it to). settle_band: half-width of the band for
     settle_time. steady_after: start of the window of steady_rms, None for the second half of
     the run.
     """
@@ -59,6 +61,7 @@ class Scenario:
     controller: dict = field(default_factory=dict)
     estimator_mode: str = 'closed_form'
     estimator: dict = field(default_factory=dict)
+    estimator_told_effort: bool = True
     settle_band: float = math.radians(0.5)
     steady_after: float = None
 
@@ -135,8 +138,9 @@ def run_closed_loop(scenario, controller=None):
                               scenario.accel_noise_density, scenario.gyro_noise_density,
                               scenario.gyro_bias, scenario.seed)
     # The estimator's own geometry and gravity where given, as its node would have them. It is
-    # told the actuation and the effort held before each sample, as the node is by the effort
-    # topic (FusedEstimator models the effort's steps; the closed form ignores both).
+    # told the actuation and (unless the scenario says not) the effort held before each sample,
+    # as the node is by the effort topic (FusedEstimator models the effort's steps, β is told
+    # the force in acceleration mode).
     estimator = make_estimator(scenario.estimator_mode, **{
         'geometry': scenario.geometry, 'gravity': params.gravity, 'actuation': scenario.mode,
         **scenario.estimator})
@@ -148,6 +152,7 @@ def run_closed_loop(scenario, controller=None):
     samples = int(round(scenario.duration * scenario.rate_hz)) + 1
     times, truths, estimates, controls, theta_hats = [], [], [], [], []
     effort = 0.0
+    told = scenario.estimator_told_effort
     fell = False
     for k in range(samples):
         t = k * dt
@@ -155,7 +160,7 @@ def run_closed_loop(scenario, controller=None):
         readings = sensors.sample(truth)
         estimate = estimator.update(t, readings.front, readings.rear, readings.gyro[1],
                                     readings.accel_variance, readings.gyro_variance,
-                                    applied_effort=effort)
+                                    applied_effort=effort if told else None)
         output = controller.update(t, estimate)
         times.append(t)
         truths.append(tuple(getattr(truth, name) for name in TRUTH_FIELDS))

@@ -43,8 +43,9 @@ from the responses to the effort; no plant parameter is needed). Without the eff
 actuation) Δu = 0, and ω̇ steps nobody tells of (a controller's, every sample) are process noise
 instead: white steps of ω̇ whose variance is the excess of the running mean of −ζ1z/d's second
 difference² over `step_noise_ratio` times its noise's (see _match_step_noise). On a smooth motion
-it is 0 and the filter is the one described above. In acceleration mode the untold steps also
-move the DEA, which this does not model: the fused estimator needs the effort there.
+it is 0 and the filter is the one described above. An acceleration-mode loop needs the
+actuation even untold: without it θ̇ is the filter's ω, whose bias is learned wrong there (see
+Outputs).
 
 Validity, statuses and messages are the closed form's: every sample also runs through a
 ClosedFormEstimator with the same parameters. An INVALID sample is returned as the closed form
