@@ -491,7 +491,7 @@ class FusedEstimator:
         return g, f_t, self._noise
 
     def _build_transition(self, dt):
-        """Build self._f, self._g, self._f_t (without effort) and self._noise for this dt."""
+        """Build self._f, self._g, self._f_t (without effort), self._noise and the step noise's."""
         tun = self._tuning
         n = self._size
         self._transition_dt = dt
@@ -506,10 +506,6 @@ class FusedEstimator:
         f[1, DEA_RATE, DEA_RATE] = decay
         self._f = f
         self._f_t = f.transpose(0, 2, 1).copy()
-        # an ω̇ step at the start of the interval, integrated into ω and θ (see _filter)
-        step = np.array((0.5 * dt * dt, dt, 1.0, 0.0))
-        self._step_shape = np.multiply.outer(step, step)
-        self._step_keep = math.exp(-dt / tun.step_noise_time)
         self._g = np.zeros((2, n + 1, n + 1))
         self._g[:, :n, :n] = f
         self._g[:, n, n] = 1.0
@@ -525,6 +521,11 @@ class FusedEstimator:
             gains = ((RATE_GAIN, tun.effort_gain_walk), (DEA_GAIN, tun.dea_gain_walk))
             for state, walk in gains[:n - G_TILDE - 1]:
                 q[:, state, state] = walk * dt
+            # an ω̇ step at the start of the interval, integrated into ω and θ (see _filter),
+            # and the memory of the step statistic (see _match_step_noise)
+            step = np.array((0.5 * dt * dt, dt, 1.0, 0.0))
+            self._step_shape = np.multiply.outer(step, step)
+            self._step_keep = math.exp(-dt / tun.step_noise_time)
             self._noise, self._noise_dt = q, dt
 
     def _filter(self, dt, gyro, effort_step, omega_dot, sine, cosine, var_omega_dot, var_sine,
